@@ -1,0 +1,27 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'hand_ukf'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='hand-teleop maintainers',
+    maintainer_email='maintainers@hand-teleop.invalid',
+    description='Unscented Kalman Filter hand tracker: wrist pose, palm orientation and finger joint angles from voxels.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'tracker = hand_ukf.node:main'
+        ],
+    },
+)
