@@ -113,3 +113,18 @@ def test_load_missing_and_builtin(tmp_path: Path) -> None:
     assert load_profile("child").name == "child"
     with pytest.raises(ProfileError, match="does not exist"):
         load_profile(tmp_path / "nope.yaml")
+
+
+def test_generic_quadric_model_dimensions() -> None:
+    from hand_msgs_py.generic import GIRTH_SCALE, ellipsoid_of_link
+    from hand_msgs_py.skeleton import LINK_INDEX
+
+    g = load_profile("generic")
+    assert g.name == "generic" and g.surface is not None
+    mean_prox = np.mean([builtin_profile(u).links["index"][1] for u in ("user1", "user2", "user3")])
+    assert g.links["index"][1] == pytest.approx(mean_prox)
+    pts = g.surface.points[g.surface.link == LINK_INDEX["index_proximal"]]
+    centre, axes = ellipsoid_of_link(g, "index_proximal")
+    np.testing.assert_allclose((((pts - centre) / axes) ** 2).sum(axis=1), 1.0, atol=1e-5)
+    assert np.abs(pts[:, 1]).max() == pytest.approx(g.link_radius("index_proximal") * GIRTH_SCALE, rel=0.05)
+    assert pts[:, 0].max() - pts[:, 0].min() == pytest.approx(g.links["index"][1] + 0.6 * axes[1], rel=0.05)

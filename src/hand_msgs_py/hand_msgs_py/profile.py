@@ -316,8 +316,11 @@ def save_profile(profile: HandProfile, path: str | os.PathLike[str], overwrite: 
 
 
 def load_profile(path_or_name: str | os.PathLike[str], load_surface_file: bool = True) -> HandProfile:
-    """Load a profile from a YAML path, or a built-in profile by name (``user1`` .. ``child``)."""
+    """Load a profile from a YAML path, a built-in profile by name (``user1`` .. ``child``) or ``generic``."""
     s = str(path_or_name)
+    if s == "generic" and not Path(s).exists():
+        from .generic import generic_profile
+        return generic_profile()
     if s in BUILTIN_PROFILE_NAMES and not Path(s).exists():
         return builtin_profile(s)
     p = Path(s)
