@@ -3,7 +3,7 @@
 <package format="3">
   <name>hand_msgs_py</name>
   <version>0.1.0</version>
-  <description>Shared vocabulary: topic/frame contract, numpy<->message conversions, hand skeleton and kinematics, user profiles, bag I/O.</description>
+  <description>Shared vocabulary: topic/frame contract, numpy-to-message conversions, hand skeleton and kinematics, user profiles, bag I/O.</description>
   <maintainer email="maintainers@hand-teleop.invalid">hand-teleop maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -15,7 +15,11 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
+  <!-- bagio: rosbags (pure-Python rosbag2 reader/writer, PyPI only; pinned in requirements.txt) -->
+
   <test_depend>python3-pytest</test_depend>
+  <test_depend>visualization_msgs</test_depend>
+  <test_depend>diagnostic_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -1,7 +1,7 @@
 """Batched rigid-transform helpers: RPY, quaternions (x, y, z, w as in geometry_msgs) and 4x4 matrices.
 
 Conventions follow REP 103: roll about x, pitch about y, yaw about z, composed as R = Rz(yaw) Ry(pitch) Rx(roll)
-(fixed axes).  All functions accept leading batch dimensions.
+(fixed axes).  All functions except matrix_to_quat accept leading batch dimensions.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ def quat_to_matrix(q: ArrayLike) -> F64:
 
 
 def matrix_to_quat(m: ArrayLike) -> F64:
-    """(3, 3) rotation -> (4,) quaternion (x, y, z, w) with w >= 0 (Shepperd's method)."""
+    """(3, 3) rotation -> (4,) quaternion (x, y, z, w) with w >= 0 (Shepperd's method); not batched."""
     m = np.asarray(m, dtype=float)
     tr = np.trace(m)
     if tr > 0:

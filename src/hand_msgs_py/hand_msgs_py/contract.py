@@ -1,0 +1,170 @@
+"""The interface contract: every topic name, frame name, message type and QoS preset, defined once.
+
+Nodes, the simulator's bag writer and the evaluator import names from here instead of spelling them.
+docs/interfaces.md documents the same table (a test checks that every topic below appears there).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+NAMESPACE = "/hand"
+WORLD_FRAME = "world"
+WRIST_FRAME = "hand_wrist"
+
+VOXELS_TOPIC = "/hand/voxels"
+USER_MODEL_TOPIC = "/hand/user_model"
+JOINT_STATES_TOPIC = "/hand/joint_states"
+WRIST_POSE_TOPIC = "/hand/wrist_pose"
+MARKERS_TOPIC = "/hand/markers"
+ROBOT_COMMANDS_TOPIC = "/robot_hand/joint_commands"
+ROBOT_STATE_TOPIC = "/robot_hand/joint_states"
+GT_JOINT_STATES_TOPIC = "/hand/ground_truth/joint_states"
+GT_WRIST_POSE_TOPIC = "/hand/ground_truth/wrist_pose"
+GT_PROFILE_TOPIC = "/hand/ground_truth/profile"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+TF_STATIC_TOPIC = "/tf_static"
+
+#: The PointCloud2 field on /hand/voxels holding each leaf's edge length in metres (float32).
+VOXEL_SIZE_FIELD = "size"
+
+IMAGE_MSGTYPE = "sensor_msgs/msg/Image"
+CAMERA_INFO_MSGTYPE = "sensor_msgs/msg/CameraInfo"
+CAMERA_POSE_MSGTYPE = "geometry_msgs/msg/TransformStamped"
+POINTCLOUD_MSGTYPE = "sensor_msgs/msg/PointCloud2"
+JOINT_STATE_MSGTYPE = "sensor_msgs/msg/JointState"
+POSE_STAMPED_MSGTYPE = "geometry_msgs/msg/PoseStamped"
+STRING_MSGTYPE = "std_msgs/msg/String"
+MARKER_ARRAY_MSGTYPE = "visualization_msgs/msg/MarkerArray"
+DIAGNOSTIC_ARRAY_MSGTYPE = "diagnostic_msgs/msg/DiagnosticArray"
+TF_MSGTYPE = "tf2_msgs/msg/TFMessage"
+
+_CAMERA_RE = re.compile(r"^cam(0|[1-9][0-9]*)(?:_optical)?$")
+
+
+def _index(i: int) -> int:
+    if isinstance(i, bool) or int(i) != i or int(i) < 0:
+        raise ValueError(f"camera index must be a non-negative integer, got {i!r}")
+    return int(i)
+
+
+def camera_name(i: int) -> str:
+    """Name of camera ``i``: ``cam{i}``."""
+    return f"cam{_index(i)}"
+
+
+def optical_frame(i: int) -> str:
+    """Optical frame of camera ``i`` (z forward, x right, y down): ``cam{i}_optical``."""
+    return f"{camera_name(i)}_optical"
+
+
+def camera_index(name: str) -> int:
+    """Inverse of :func:`camera_name` / :func:`optical_frame`: ``"cam3"`` or ``"cam3_optical"`` -> 3."""
+    m = _CAMERA_RE.match(name)
+    if m is None:
+        raise ValueError(f"{name!r} is not a camera name (cam<i>) or optical frame (cam<i>_optical)")
+    return int(m.group(1))
+
+
+def image_topic(i: int, namespace: str = NAMESPACE) -> str:
+    """``/hand/cam{i}/image_raw`` (sensor_msgs/Image: mono8 silhouette or gray, rgb8, bgr8)."""
+    return f"{namespace}/{camera_name(i)}/image_raw"
+
+
+def camera_info_topic(i: int, namespace: str = NAMESPACE) -> str:
+    """``/hand/cam{i}/camera_info`` (sensor_msgs/CameraInfo, plumb_bob)."""
+    return f"{namespace}/{camera_name(i)}/camera_info"
+
+
+def camera_pose_topic(i: int, namespace: str = NAMESPACE) -> str:
+    """``/hand/cam{i}/pose`` (geometry_msgs/TransformStamped world -> cam{i}_optical, transient-local)."""
+    return f"{namespace}/{camera_name(i)}/pose"
+
+
+def sensor_qos(depth: int = 5) -> QoSProfile:
+    """Best-effort, volatile, keep-last ``depth``: for live cameras, where a late frame is worth less than a new one."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def reliable_qos(depth: int = 10) -> QoSProfile:
+    """Reliable, volatile, keep-last ``depth``: the default for every streaming topic, so a replay loses no frame."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def latched_qos() -> QoSProfile:
+    """Reliable, transient-local, keep-last 1: camera poses, profiles, /tf_static (late joiners get the last value)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+QOS_PRESETS = {"sensor": sensor_qos, "reliable": reliable_qos, "latched": latched_qos}
+
+
+def qos_by_name(name: str) -> QoSProfile:
+    """A preset by name (``sensor``, ``reliable`` or ``latched``), for QoS chosen by a node parameter."""
+    try:
+        return QOS_PRESETS[name]()
+    except KeyError:
+        raise ValueError(f"unknown QoS preset {name!r}; expected one of {sorted(QOS_PRESETS)}") from None
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One row of the contract: topic (``{i}`` = camera index), type, QoS preset name and header frame."""
+
+    topic: str
+    msgtype: str
+    qos: str
+    frame: str
+    role: str
+
+    @property
+    def latched(self) -> bool:
+        """True when the topic is transient-local (bags record it so players latch it)."""
+        return self.qos == "latched"
+
+    def name(self, i: int | None = None) -> str:
+        """The concrete topic name; ``i`` fills ``{i}`` for per-camera topics."""
+        if "{i}" in self.topic:
+            if i is None:
+                raise ValueError(f"topic {self.topic} needs a camera index")
+            return self.topic.replace("{i}", str(_index(i)))
+        return self.topic
+
+    def frame_id(self, i: int | None = None) -> str:
+        """The concrete ``header.frame_id`` ("" for messages without a meaningful frame)."""
+        return self.frame.replace("{i}", str(_index(i))) if "{i}" in self.frame and i is not None else self.frame
+
+
+#: Every topic of the contract; docs/interfaces.md is the prose version of this table.
+TOPICS: tuple[TopicSpec, ...] = (
+    TopicSpec("/hand/cam{i}/image_raw", IMAGE_MSGTYPE, "reliable", "cam{i}_optical", "input"),
+    TopicSpec("/hand/cam{i}/camera_info", CAMERA_INFO_MSGTYPE, "reliable", "cam{i}_optical", "input"),
+    TopicSpec("/hand/cam{i}/pose", CAMERA_POSE_MSGTYPE, "latched", WORLD_FRAME, "input"),
+    TopicSpec(TF_STATIC_TOPIC, TF_MSGTYPE, "latched", WORLD_FRAME, "input"),
+    TopicSpec(GT_JOINT_STATES_TOPIC, JOINT_STATE_MSGTYPE, "reliable", "", "ground_truth"),
+    TopicSpec(GT_WRIST_POSE_TOPIC, POSE_STAMPED_MSGTYPE, "reliable", WORLD_FRAME, "ground_truth"),
+    TopicSpec(GT_PROFILE_TOPIC, STRING_MSGTYPE, "latched", "", "ground_truth"),
+    TopicSpec(VOXELS_TOPIC, POINTCLOUD_MSGTYPE, "reliable", WORLD_FRAME, "output"),
+    TopicSpec(USER_MODEL_TOPIC, STRING_MSGTYPE, "latched", "", "output"),
+    TopicSpec(JOINT_STATES_TOPIC, JOINT_STATE_MSGTYPE, "reliable", "", "output"),
+    TopicSpec(WRIST_POSE_TOPIC, POSE_STAMPED_MSGTYPE, "reliable", WORLD_FRAME, "output"),
+    TopicSpec(MARKERS_TOPIC, MARKER_ARRAY_MSGTYPE, "reliable", WORLD_FRAME, "output"),
+    TopicSpec(ROBOT_COMMANDS_TOPIC, JOINT_STATE_MSGTYPE, "reliable", "", "output"),
+    TopicSpec(ROBOT_STATE_TOPIC, JOINT_STATE_MSGTYPE, "reliable", "", "input"),
+    TopicSpec(DIAGNOSTICS_TOPIC, DIAGNOSTIC_ARRAY_MSGTYPE, "reliable", "", "output"),
+)
+
+
+def topic_spec(topic: str) -> TopicSpec:
+    """The contract row for a concrete topic name (``/hand/cam3/pose`` matches ``/hand/cam{i}/pose``)."""
+    for spec in TOPICS:
+        pattern = re.escape(spec.topic).replace(re.escape("{i}"), "(?:0|[1-9][0-9]*)")
+        if re.fullmatch(pattern, topic):
+            return spec
+    raise KeyError(f"topic {topic!r} is not part of the interface contract")
