@@ -12,7 +12,7 @@ test: setup
 	@bash scripts/test.sh
 
 bags: setup
-	@source scripts/env.sh && .venv/bin/hand-sim make-bags --out bags
+	@source scripts/env.sh && .venv/bin/python -m hand_sim make-bags --out bags
 
 bench: setup
 	@bash scripts/bench.sh
