@@ -1,0 +1,376 @@
+"""Validated robot hand configuration: one YAML per robot hand, checked once against its URDF.
+
+Schema (version 1; angles in radians, lengths in metres, times in seconds)::
+
+    schema_version: 1
+    name: allegro_like
+    urdf: allegro_like.urdf          # relative to the YAML file (or absolute)
+    mode: vector                     # joint_map | vector (the node's `mode` parameter may override)
+    joint_map:                       # robot joint = sum(scale * human joint) + offset
+      index_joint_1: {human: {index_mcp_flex: 1.0}, offset: 0.0}
+    couplings:                       # applied after the map: robot joint = multiplier * robot joint + offset
+      ring_joint_3: {joint: ring_joint_2, multiplier: 0.8, offset: 0.0}
+    vector:
+      human_to_robot_rpy: [0, 0, 0]  # rotation of the human wrist frame into the robot's root link frame
+      smoothness: 1.0e-4             # weight of ||q - q_last||^2 (m^2/rad^2 against the vector residual)
+      max_nfev: 40
+      pairs:                         # robot (task - origin) position ~ scale * (human b - human a)
+        - {origin: palm, task: index_tip, human: [wrist, index_tip], scale: 1.25, weight: 1.0}
+    safety:
+      safe_pose: {index_joint_1: 0.3}  # joints not named: 0 clamped into the limits
+      v_max: {thumb_joint_0: 3.0}      # per-joint velocity overrides (rad/s); default: the URDF limit
+      v_max_scale: 1.0                 # multiplies every velocity limit (<= 1 to slow the robot down)
+      lowpass_cutoff_hz: 0.0           # first-order low-pass on targets; 0 disables it
+      input_timeout: 0.25              # input older than this (by header.stamp) is stale
+      safe_pose_after: 1.0             # after this long stale/lost, ramp to the safe pose
+      ramp_speed: 0.25                 # fraction of v_max used while ramping to the safe pose
+      max_dt: 0.1                      # cap on the dt used by the rate limiter (no jumps after a pause)
+      rate_hz: 50.0                    # watchdog rate: hold/ramp commands while input is stale
+
+Human joints are the 29 names of :data:`hand_msgs_py.skeleton.JOINT_NAMES`; human keypoints are
+:data:`hand_msgs_py.skeleton.KEYPOINT_NAMES`.  Robot joints and links are checked against the URDF.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+
+from hand_msgs_py.skeleton import JOINT_NAMES, KEYPOINT_NAMES
+
+from .errors import ConfigError, UrdfError
+from .urdf import RobotModel, load_urdf
+
+F64 = NDArray[np.float64]
+SCHEMA_VERSION = 1
+MODES = ("joint_map", "vector")
+MAX_YAML_BYTES = 1024 * 1024
+
+
+@dataclass(frozen=True)
+class MapEntry:
+    """One robot joint of the joint map: sum of scale * human joint, plus offset."""
+
+    robot: str
+    terms: tuple[tuple[str, float], ...]
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """robot joint = multiplier * source robot joint + offset (after the map)."""
+
+    joint: str
+    source: str
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class VectorPair:
+    """A robot vector (task link origin - origin link origin) matched to scale * (human kp b - human kp a)."""
+
+    origin: str
+    task: str
+    human: tuple[str, str]
+    scale: float = 1.0
+    weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Safety-filter parameters (see the module docstring for meanings and units)."""
+
+    safe_pose: dict[str, float] = field(default_factory=dict)
+    v_max: dict[str, float] = field(default_factory=dict)
+    v_max_scale: float = 1.0
+    lowpass_cutoff_hz: float = 0.0
+    input_timeout: float = 0.25
+    safe_pose_after: float = 1.0
+    ramp_speed: float = 0.25
+    max_dt: float = 0.1
+    rate_hz: float = 50.0
+
+
+@dataclass(frozen=True)
+class RobotHandConfig:
+    """A robot hand: its URDF model, retargeting mode and maps, and safety parameters, validated together."""
+
+    name: str
+    urdf_path: Path
+    model: RobotModel
+    mode: str
+    joint_map: tuple[MapEntry, ...]
+    couplings: tuple[Coupling, ...]
+    pairs: tuple[VectorPair, ...]
+    smoothness: float
+    human_to_robot_rpy: tuple[float, float, float]
+    max_nfev: int
+    safety: SafetyConfig
+    source: str = "<dict>"
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """The commanded (actuated) joints in URDF order."""
+        return self.model.actuated
+
+    @property
+    def lower(self) -> F64:
+        """Lower position limits of :attr:`joints`."""
+        return self.model.limits(self.joints)[0]
+
+    @property
+    def upper(self) -> F64:
+        """Upper position limits of :attr:`joints`."""
+        return self.model.limits(self.joints)[1]
+
+    @property
+    def v_max(self) -> F64:
+        """Per-joint velocity bound (rad/s or m/s): override, else URDF, times ``v_max_scale``."""
+        v = self.model.velocity_limits(self.joints)
+        for i, n in enumerate(self.joints):
+            if n in self.safety.v_max:
+                v[i] = self.safety.v_max[n]
+        return v * self.safety.v_max_scale
+
+    @property
+    def safe_pose(self) -> F64:
+        """The configured safe pose (unnamed joints: 0 clamped into their limits)."""
+        q = np.array([self.safety.safe_pose.get(n, 0.0) for n in self.joints], dtype=float)
+        return np.clip(q, self.lower, self.upper)
+
+    def replace(self, **changes: Any) -> "RobotHandConfig":
+        """A copy with top-level fields changed (``safety`` keys may be passed as ``safety={...}``), re-validated."""
+        if isinstance(changes.get("safety"), Mapping):
+            changes["safety"] = dataclasses.replace(self.safety, **changes["safety"])
+        return dataclasses.replace(self, **changes)
+
+
+def _num(v: Any, where: str, lo: float | None = None, hi: float | None = None, strict_lo: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(where, f"must be a number, got {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise ConfigError(where, f"must be finite, got {v!r}")
+    if lo is not None and (x <= lo if strict_lo else x < lo):
+        raise ConfigError(where, f"must be {'>' if strict_lo else '>='} {lo}, got {x}")
+    if hi is not None and x > hi:
+        raise ConfigError(where, f"must be <= {hi}, got {x}")
+    return x
+
+
+def _robot_joint(cfg_model: RobotModel, name: Any, where: str) -> str:
+    if not isinstance(name, str) or name not in cfg_model.joints:
+        raise ConfigError(where, f"joint '{name}' is not in the URDF {cfg_model.source} "
+                                 f"(actuated joints: {', '.join(cfg_model.actuated)})")
+    j = cfg_model.joints[name]
+    if j.mimic is not None:
+        raise ConfigError(where, f"joint '{name}' is a <mimic> joint (it follows '{j.mimic.joint}'); "
+                                 "configure its source joint instead")
+    if not j.moving:
+        raise ConfigError(where, f"joint '{name}' is fixed")
+    return name
+
+
+def validate(cfg: RobotHandConfig) -> None:
+    """Check every name against the URDF and the skeleton, and every number's range; raise :class:`ConfigError`."""
+    m = cfg.model
+    if cfg.mode not in MODES:
+        raise ConfigError("mode", f"must be one of {', '.join(MODES)}, got {cfg.mode!r}")
+    seen: set[str] = set()
+    for e in cfg.joint_map:
+        where = f"joint_map.{e.robot}"
+        _robot_joint(m, e.robot, where)
+        if e.robot in seen:
+            raise ConfigError(where, "is mapped twice")
+        seen.add(e.robot)
+        for hj, s in e.terms:
+            if hj not in JOINT_NAMES:
+                raise ConfigError(f"{where}.human.{hj}", f"'{hj}' is not a human joint (see skeleton.JOINT_NAMES)")
+            _num(s, f"{where}.human.{hj}")
+        _num(e.offset, f"{where}.offset")
+    for c in cfg.couplings:
+        where = f"couplings.{c.joint}"
+        _robot_joint(m, c.joint, where)
+        _robot_joint(m, c.source, f"{where}.joint")
+        if c.joint == c.source:
+            raise ConfigError(where, "a joint cannot be coupled to itself")
+        if c.joint in seen:
+            raise ConfigError(where, "is both in joint_map and couplings")
+        if c.source not in seen:
+            raise ConfigError(f"{where}.joint", f"source '{c.source}' must be a joint_map joint")
+    if cfg.mode == "joint_map" and not cfg.joint_map:
+        raise ConfigError("joint_map", "mode joint_map needs at least one joint_map entry")
+    if cfg.mode == "vector" and not cfg.pairs:
+        raise ConfigError("vector.pairs", "mode vector needs at least one vector pair")
+    for i, p in enumerate(cfg.pairs):
+        where = f"vector.pairs[{i}]"
+        for role, ln in (("origin", p.origin), ("task", p.task)):
+            if ln not in m.links:
+                raise ConfigError(f"{where}.{role}", f"link '{ln}' is not in the URDF {m.source} "
+                                                     f"(links: {', '.join(m.links)})")
+        if p.origin == p.task:
+            raise ConfigError(where, "origin and task links must differ")
+        for k in p.human:
+            if k not in KEYPOINT_NAMES:
+                raise ConfigError(f"{where}.human", f"'{k}' is not a human keypoint (see skeleton.KEYPOINT_NAMES)")
+        if p.human[0] == p.human[1]:
+            raise ConfigError(f"{where}.human", "the two keypoints must differ")
+        _num(p.scale, f"{where}.scale", 0.0, strict_lo=True)
+        _num(p.weight, f"{where}.weight", 0.0, strict_lo=True)
+    _num(cfg.smoothness, "vector.smoothness", 0.0)
+    for k, v in enumerate(cfg.human_to_robot_rpy):
+        _num(v, f"vector.human_to_robot_rpy[{k}]")
+    if isinstance(cfg.max_nfev, bool) or not isinstance(cfg.max_nfev, int) or cfg.max_nfev < 1:
+        raise ConfigError("vector.max_nfev", f"must be an integer >= 1, got {cfg.max_nfev!r}")
+    s = cfg.safety
+    for n, v in s.safe_pose.items():
+        _robot_joint(m, n, f"safety.safe_pose.{n}")
+        lo, hi = m.limits([n])
+        _num(v, f"safety.safe_pose.{n}", float(lo[0]), float(hi[0]))
+    for n, v in s.v_max.items():
+        _robot_joint(m, n, f"safety.v_max.{n}")
+        _num(v, f"safety.v_max.{n}", 0.0, strict_lo=True)
+    _num(s.v_max_scale, "safety.v_max_scale", 0.0, 1.0, strict_lo=True)
+    _num(s.lowpass_cutoff_hz, "safety.lowpass_cutoff_hz", 0.0)
+    _num(s.input_timeout, "safety.input_timeout", 0.0, strict_lo=True)
+    _num(s.safe_pose_after, "safety.safe_pose_after", 0.0)
+    _num(s.ramp_speed, "safety.ramp_speed", 0.0, 1.0, strict_lo=True)
+    _num(s.max_dt, "safety.max_dt", 0.0, strict_lo=True)
+    _num(s.rate_hz, "safety.rate_hz", 0.0, strict_lo=True)
+    missing_v = [n for n in m.actuated if m.joints[n].velocity is None and n not in s.v_max]
+    if missing_v:
+        raise ConfigError("safety.v_max", f"joints {missing_v} have no URDF velocity limit; give one here")
+
+
+def _mapping(v: Any, where: str) -> Mapping[str, Any]:
+    if v is None:
+        return {}
+    if not isinstance(v, Mapping):
+        raise ConfigError(where, f"must be a mapping, got {type(v).__name__}")
+    return v
+
+
+_SAFETY_KEYS = {f.name for f in dataclasses.fields(SafetyConfig)}
+_TOP_KEYS = {"schema_version", "name", "description", "urdf", "mode", "joint_map", "couplings", "vector", "safety"}
+_VECTOR_KEYS = {"human_to_robot_rpy", "smoothness", "max_nfev", "pairs"}
+
+
+def config_from_dict(data: Any, base_dir: str | os.PathLike[str] = ".", source: str = "<dict>") -> RobotHandConfig:
+    """Build and validate a :class:`RobotHandConfig` from parsed YAML (paths relative to ``base_dir``)."""
+    d = _mapping(data, "<root>")
+    unknown = set(d) - _TOP_KEYS
+    if unknown:
+        raise ConfigError(sorted(unknown)[0], f"unknown key (known: {', '.join(sorted(_TOP_KEYS))})")
+    ver = d.get("schema_version", SCHEMA_VERSION)
+    if ver != SCHEMA_VERSION:
+        raise ConfigError("schema_version", f"unsupported version {ver!r} (this software reads {SCHEMA_VERSION})")
+    name = d.get("name")
+    if not isinstance(name, str) or not name:
+        raise ConfigError("name", f"must be a non-empty string, got {name!r}")
+    urdf = d.get("urdf")
+    if not isinstance(urdf, str) or not urdf:
+        raise ConfigError("urdf", f"must be a URDF file path, got {urdf!r}")
+    urdf_path = Path(urdf) if os.path.isabs(urdf) else Path(base_dir) / urdf
+    try:
+        model = load_urdf(urdf_path)
+    except UrdfError as exc:
+        raise ConfigError("urdf", str(exc)) from exc
+    entries = []
+    for robot, spec in _mapping(d.get("joint_map"), "joint_map").items():
+        spec = _mapping(spec, f"joint_map.{robot}")
+        extra = set(spec) - {"human", "offset"}
+        if extra:
+            raise ConfigError(f"joint_map.{robot}.{sorted(extra)[0]}", "unknown key (known: human, offset)")
+        terms = tuple((str(h), s) for h, s in _mapping(spec.get("human"), f"joint_map.{robot}.human").items())
+        entries.append(MapEntry(str(robot), terms, spec.get("offset", 0.0)))
+    couplings = []
+    for joint, spec in _mapping(d.get("couplings"), "couplings").items():
+        spec = _mapping(spec, f"couplings.{joint}")
+        extra = set(spec) - {"joint", "multiplier", "offset"}
+        if extra:
+            raise ConfigError(f"couplings.{joint}.{sorted(extra)[0]}", "unknown key (known: joint, multiplier, offset)")
+        couplings.append(Coupling(str(joint), spec.get("joint", ""),
+                                  _num(spec.get("multiplier", 1.0), f"couplings.{joint}.multiplier"),
+                                  _num(spec.get("offset", 0.0), f"couplings.{joint}.offset")))
+    vec = _mapping(d.get("vector"), "vector")
+    extra = set(vec) - _VECTOR_KEYS
+    if extra:
+        raise ConfigError(f"vector.{sorted(extra)[0]}", f"unknown key (known: {', '.join(sorted(_VECTOR_KEYS))})")
+    pairs = []
+    raw_pairs = vec.get("pairs") or []
+    if not isinstance(raw_pairs, list):
+        raise ConfigError("vector.pairs", "must be a list")
+    for i, p in enumerate(raw_pairs):
+        p = _mapping(p, f"vector.pairs[{i}]")
+        hum = p.get("human")
+        if not isinstance(hum, (list, tuple)) or len(hum) != 2:
+            raise ConfigError(f"vector.pairs[{i}].human", f"must be [keypoint_a, keypoint_b], got {hum!r}")
+        pairs.append(VectorPair(str(p.get("origin")), str(p.get("task")), (str(hum[0]), str(hum[1])),
+                                p.get("scale", 1.0), p.get("weight", 1.0)))
+    rpy = vec.get("human_to_robot_rpy", [0.0, 0.0, 0.0])
+    if not isinstance(rpy, (list, tuple)) or len(rpy) != 3:
+        raise ConfigError("vector.human_to_robot_rpy", f"must be [roll, pitch, yaw], got {rpy!r}")
+    saf = dict(_mapping(d.get("safety"), "safety"))
+    extra = set(saf) - _SAFETY_KEYS
+    if extra:
+        raise ConfigError(f"safety.{sorted(extra)[0]}", f"unknown key (known: {', '.join(sorted(_SAFETY_KEYS))})")
+    for key in ("safe_pose", "v_max"):
+        saf[key] = dict(_mapping(saf.get(key), f"safety.{key}"))
+    safety = SafetyConfig(**saf)
+    return RobotHandConfig(name=name, urdf_path=urdf_path, model=model, mode=str(d.get("mode", "joint_map")),
+                           joint_map=tuple(entries), couplings=tuple(couplings), pairs=tuple(pairs),
+                           smoothness=vec.get("smoothness", 1.0e-4), human_to_robot_rpy=tuple(rpy),
+                           max_nfev=vec.get("max_nfev", 40), safety=safety, source=source)
+
+
+def config_dirs() -> list[Path]:
+    """Where built-in robot configs are looked up: the package's config/ (source/editable) and share/ (installed)."""
+    return [Path(__file__).resolve().parent.parent / "config", Path(sys.prefix) / "share" / "hand_retarget" / "config"]
+
+
+def builtin_names() -> list[str]:
+    """Names of the shipped robot hand configs."""
+    names: set[str] = set()
+    for d in config_dirs():
+        if d.is_dir():
+            names.update(p.stem for p in d.glob("*.yaml"))
+    return sorted(names)
+
+
+def resolve_config_path(path_or_name: str | os.PathLike[str]) -> Path:
+    """A YAML path, or a built-in robot name (``allegro_like``, ``five_finger``) -> the YAML file path."""
+    p = Path(path_or_name)
+    if p.is_file():
+        return p
+    name = str(path_or_name)
+    if "/" not in name and not name.endswith(".yaml"):
+        for d in config_dirs():
+            cand = d / f"{name}.yaml"
+            if cand.is_file():
+                return cand
+    raise ConfigError("<file>", f"robot config {path_or_name} does not exist (built-ins: {', '.join(builtin_names())})")
+
+
+def load_config(path_or_name: str | os.PathLike[str]) -> RobotHandConfig:
+    """Load and validate a robot hand YAML (or a built-in robot by name)."""
+    p = resolve_config_path(path_or_name)
+    if p.stat().st_size > MAX_YAML_BYTES:
+        raise ConfigError("<file>", f"{p} is larger than {MAX_YAML_BYTES} bytes")
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        raise ConfigError("<file>", f"{p}: malformed YAML: {exc}") from exc
+    return config_from_dict(data, p.parent, str(p))

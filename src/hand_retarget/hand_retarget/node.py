@@ -1,0 +1,164 @@
+"""``retargeter``: the rclpy front door to :class:`hand_retarget.retarget.Retargeter`.
+
+Subscribes to /hand/joint_states (human joints by name), /hand/user_model (latched profile YAML, vector mode),
+/hand/tracking_ok (std_msgs/Bool, optional: false = tracker lost) and /robot_hand/joint_states (measured robot
+state, used for the first command).  Publishes /robot_hand/joint_commands (sensor_msgs/JointState, URDF joint names,
+header.stamp = the input's stamp) and, if ``publish_trajectory``, a one-point trajectory_msgs/JointTrajectory.
+A watchdog timer at ``rate_hz`` publishes hold/ramp commands while the input is stale or lost.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any, Sequence
+
+import rclpy
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, ROBOT_COMMANDS_TOPIC, ROBOT_STATE_TOPIC,
+                                   USER_MODEL_TOPIC, latched_qos, reliable_qos)
+from hand_msgs_py.errors import HandMsgsError
+from hand_msgs_py.profile import load_profile, profile_from_yaml
+
+from .config import load_config
+from .errors import RetargetError
+from .retarget import Retargeter
+
+TRACKING_OK_TOPIC = "/hand/tracking_ok"
+TRAJECTORY_TOPIC = "/robot_hand/joint_trajectory"
+
+
+class RetargeterNode(Node):
+    """Thin rclpy layer: parameters -> config, messages -> Retargeter -> messages."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("retargeter", **kwargs)
+        p = self.declare_parameter
+        robot = p("robot", "allegro_like").value
+        mode = p("mode", "").value or None
+        profile_name = p("profile", "user1").value
+        backend = p("backend", "lm").value
+        self.publish_trajectory = bool(p("publish_trajectory", False).value)
+        overrides = {k: float(p(k, -1.0).value) for k in
+                     ("input_timeout", "safe_pose_after", "lowpass_cutoff_hz", "rate_hz", "v_max_scale")}
+        cfg = load_config(robot)
+        safety = {k: v for k, v in overrides.items() if v >= 0}
+        if safety:
+            cfg = cfg.replace(safety=safety)
+        mode = mode or cfg.mode
+        profile = load_profile(profile_name) if mode == "vector" and profile_name else None
+        self.core = Retargeter(cfg, self._now, mode, profile, backend)
+        self.cfg = cfg
+        self.joints = list(cfg.joints)
+        self.pub = self.create_publisher(JointState, ROBOT_COMMANDS_TOPIC, reliable_qos())
+        self.traj_pub = (self.create_publisher(JointTrajectory, p("trajectory_topic", TRAJECTORY_TOPIC).value,
+                                               reliable_qos()) if self.publish_trajectory else None)
+        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joints, reliable_qos())
+        self.create_subscription(JointState, ROBOT_STATE_TOPIC, self._on_robot_state, reliable_qos())
+        self.create_subscription(Bool, p("tracking_ok_topic", TRACKING_OK_TOPIC).value, self._on_tracking_ok,
+                                 reliable_qos())
+        if mode == "vector":
+            self.create_subscription(String, USER_MODEL_TOPIC, self._on_profile, latched_qos())
+        self.create_timer(1.0 / cfg.safety.rate_hz, self._on_timer)
+        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, reliable_qos())
+        self.create_timer(1.0, self._on_diagnostics)
+        self.mode = mode
+        self.last_problem = ""
+        self._have_measured = False
+        self.get_logger().info(f"retargeting to '{cfg.name}' ({len(self.joints)} joints) in {mode} mode"
+                               + (f" with profile '{profile.name}'" if profile is not None else ""))
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _publish(self, q: Sequence[float], stamp: Time) -> None:
+        msg = JointState()
+        msg.header.stamp = stamp
+        msg.name = self.joints
+        msg.position = [float(v) for v in q]
+        self.pub.publish(msg)
+        if self.traj_pub is not None:
+            tr = JointTrajectory()
+            tr.header.stamp = stamp
+            tr.joint_names = self.joints
+            pt = JointTrajectoryPoint()
+            pt.positions = msg.position
+            dt = 1.0 / self.cfg.safety.rate_hz
+            pt.time_from_start = Duration(sec=int(dt), nanosec=int((dt % 1.0) * 1e9))
+            tr.points = [pt]
+            self.traj_pub.publish(tr)
+
+    def _on_joints(self, msg: JointState) -> None:
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        try:
+            cmd = self.core.process(list(msg.name), list(msg.position), stamp)
+        except (RetargetError, ValueError) as exc:
+            self.get_logger().warning(f"input rejected: {exc}", throttle_duration_sec=2.0)
+            cmd = self.core.filter.update(None, stamp)
+        if self.core.last_error:
+            self.get_logger().warning(f"holding: {self.core.last_error}", throttle_duration_sec=2.0)
+            self.last_problem = self.core.last_error
+            self.core.last_error = ""
+        if cmd is not None:
+            self._publish(cmd, msg.header.stamp)
+
+    def _on_robot_state(self, msg: JointState) -> None:
+        if self.core.filter.last is None and self.core.set_measured(list(msg.name), list(msg.position)):
+            if not self._have_measured:
+                self.get_logger().info("first command will start from the measured robot state")
+            self._have_measured = True
+
+    def _on_tracking_ok(self, msg: Bool) -> None:
+        self.core.filter.set_tracking_ok(bool(msg.data))
+
+    def _on_profile(self, msg: String) -> None:
+        try:
+            prof = profile_from_yaml(msg.data, USER_MODEL_TOPIC)
+        except (HandMsgsError, ValueError) as exc:
+            self.get_logger().error(f"ignoring malformed profile on {USER_MODEL_TOPIC}: {exc}")
+            return
+        self.core.set_profile(prof)
+        self.get_logger().info(f"using profile '{prof.name}' from {USER_MODEL_TOPIC}")
+
+    def _on_diagnostics(self) -> None:
+        f = self.core.filter
+        st = DiagnosticStatus()
+        st.name = "hand_retarget: retargeter"
+        st.hardware_id = self.cfg.name
+        st.level = DiagnosticStatus.OK if f.state.value in ("tracking", "waiting") else DiagnosticStatus.WARN
+        st.message = f"{f.state.value}" + (f" (last input problem: {self.last_problem})" if self.last_problem else "")
+        st.values = [KeyValue(key="mode", value=self.mode), KeyValue(key="state", value=f.state.value)] + [
+            KeyValue(key=k, value=str(v)) for k, v in f.counts.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [st]
+        self.diag_pub.publish(arr)
+
+    def _on_timer(self) -> None:
+        cmd = self.core.tick()
+        if cmd is not None:
+            self._publish(cmd, self.get_clock().now().to_msg())
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console entry point ``retargeter``; a bad robot config or profile exits with status 2 and its message."""
+    rclpy.init(args=args)
+    try:
+        node = RetargeterNode()
+    except (RetargetError, HandMsgsError) as exc:
+        print(f"retargeter: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

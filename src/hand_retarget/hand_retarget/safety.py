@@ -1,0 +1,207 @@
+"""The safety filter between the solver and the robot: every command it emits is finite, inside the position limits
+and within ``v_max * dt`` of the previous command, whatever the input.
+
+States::
+
+    WAITING  -- no valid input yet: emits nothing.
+    TRACKING -- fresh valid targets: low-pass (optional), clip to limits, rate-limit.
+    HOLDING  -- invalid input (non-finite/incomplete, or a stamp more than ``input_timeout`` in the future) holds
+                the last command; stale input (stamp older than
+                ``input_timeout``) or tracking lost holds it too ...
+    RAMPING  -- ... until stale/lost for ``safe_pose_after``, then the command ramps to the safe pose at
+                ``ramp_speed * v_max``.
+
+The first command starts from the robot's measured state when one was given (:meth:`SafetyFilter.set_measured`),
+otherwise from the configured safe pose, and moves toward the first target within the rate bound.  Time comes from an
+injected clock (seconds), so tests drive it with a simulated one; ``dt`` is the clock time since the previous command,
+capped at ``max_dt`` so a pause never licenses a jump, and zero if the clock went backwards (a bag loop); the first
+command uses ``first_dt`` (the watchdog period, 1 / ``rate_hz``).
+"""
+
+from __future__ import annotations
+
+import math
+from enum import Enum
+from typing import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .config import RobotHandConfig
+from .errors import ConfigError
+
+F64 = NDArray[np.float64]
+
+
+class State(str, Enum):
+    """Filter state (see the module docstring)."""
+
+    WAITING = "waiting"
+    TRACKING = "tracking"
+    HOLDING = "holding"
+    RAMPING = "ramping"
+
+
+class SafetyFilter:
+    """Limits, rate bound, low-pass, hold and ramp-to-safe-pose for one robot hand; ``clock()`` returns seconds."""
+
+    def __init__(self, lower: ArrayLike, upper: ArrayLike, v_max: ArrayLike, safe_pose: ArrayLike,
+                 clock: Callable[[], float], input_timeout: float = 0.25, safe_pose_after: float = 1.0,
+                 lowpass_cutoff_hz: float = 0.0, ramp_speed: float = 0.25, max_dt: float = 0.1,
+                 first_dt: float = 0.02) -> None:
+        self.lower = np.asarray(lower, dtype=float).copy()
+        self.upper = np.asarray(upper, dtype=float).copy()
+        self.v_max = np.asarray(v_max, dtype=float).copy()
+        n = self.lower.size
+        for name, arr in (("upper", self.upper), ("v_max", self.v_max)):
+            if arr.shape != (n,):
+                raise ConfigError(name, f"expected {n} values, got shape {arr.shape}")
+        if not (np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper)) and np.all(self.lower <= self.upper)):
+            raise ConfigError("limits", "position limits must be finite with lower <= upper")
+        if not (np.all(np.isfinite(self.v_max)) and np.all(self.v_max > 0)):
+            raise ConfigError("v_max", f"velocity limits must be finite and > 0, got {self.v_max}")
+        safe = np.asarray(safe_pose, dtype=float)
+        if safe.shape != (n,) or not np.all(np.isfinite(safe)):
+            raise ConfigError("safe_pose", f"expected {n} finite values, got {safe}")
+        self.safe_pose = np.clip(safe, self.lower, self.upper)
+        for name, v in (("input_timeout", input_timeout), ("max_dt", max_dt), ("first_dt", first_dt)):
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(name, f"must be > 0, got {v}")
+        if not (math.isfinite(safe_pose_after) and safe_pose_after >= 0):
+            raise ConfigError("safe_pose_after", f"must be >= 0, got {safe_pose_after}")
+        if not (math.isfinite(lowpass_cutoff_hz) and lowpass_cutoff_hz >= 0):
+            raise ConfigError("lowpass_cutoff_hz", f"must be >= 0, got {lowpass_cutoff_hz}")
+        if not (0 < ramp_speed <= 1):
+            raise ConfigError("ramp_speed", f"must be in (0, 1], got {ramp_speed}")
+        self.clock = clock
+        self.input_timeout = float(input_timeout)
+        self.safe_pose_after = float(safe_pose_after)
+        self.cutoff = float(lowpass_cutoff_hz)
+        self.ramp_speed = float(ramp_speed)
+        self.max_dt = float(max_dt)
+        self.first_dt = min(float(first_dt), self.max_dt)
+        self.state = State.WAITING
+        self.last: F64 | None = None
+        self.t_last = 0.0
+        self.measured: F64 | None = None
+        self._lp: F64 | None = None
+        self._last_stamp: float | None = None
+        self._tracking_ok = True
+        self._lost_since: float | None = None
+        self.counts = {"valid": 0, "invalid": 0, "stale": 0, "commands": 0}
+
+    @classmethod
+    def from_config(cls, cfg: RobotHandConfig, clock: Callable[[], float]) -> "SafetyFilter":
+        """A filter with the limits, velocity bounds, safe pose and timing of a robot config."""
+        s = cfg.safety
+        return cls(cfg.lower, cfg.upper, cfg.v_max, cfg.safe_pose, clock, s.input_timeout, s.safe_pose_after,
+                   s.lowpass_cutoff_hz, s.ramp_speed, s.max_dt, 1.0 / s.rate_hz)
+
+    # -- inputs --------------------------------------------------------------------------------------------
+    def set_measured(self, q: ArrayLike) -> bool:
+        """Record the robot's measured joint state (used only for the first command); False if unusable."""
+        m = np.asarray(q, dtype=float)
+        if m.shape != self.lower.shape or not np.all(np.isfinite(m)):
+            return False
+        self.measured = np.clip(m, self.lower, self.upper)
+        return True
+
+    def set_tracking_ok(self, ok: bool) -> None:
+        """The tracker's own status: False (lost) makes every input stale until it reports True again."""
+        ok = bool(ok)
+        if not ok and self._tracking_ok:
+            self._lost_since = self.clock()
+        if ok:
+            self._lost_since = None
+        self._tracking_ok = ok
+
+    def _stale_since(self, now: float) -> float | None:
+        """Clock time from which the input counts as stale/lost (None while it is fresh)."""
+        since = []
+        if self._last_stamp is not None and now - self._last_stamp > self.input_timeout:
+            since.append(self._last_stamp + self.input_timeout)
+        if not self._tracking_ok and self._lost_since is not None:
+            since.append(self._lost_since)
+        return min(since) if since else None
+
+    # -- core ----------------------------------------------------------------------------------------------
+    def _dt(self, now: float) -> float:
+        if self.last is None:
+            return self.first_dt
+        dt = now - self.t_last
+        return 0.0 if dt < 0 or not math.isfinite(dt) else min(dt, self.max_dt)
+
+    def _move(self, goal: F64, now: float, speed: float = 1.0) -> F64:
+        """One rate-limited, limit-clipped step from the last command (or the start pose) toward ``goal``."""
+        dt = self._dt(now)
+        start = self.last if self.last is not None else (self.measured if self.measured is not None
+                                                         else self.safe_pose)
+        bound = speed * self.v_max * dt
+        cmd = np.clip(start + np.clip(np.clip(goal, self.lower, self.upper) - start, -bound, bound),
+                      self.lower, self.upper)
+        self.last = cmd
+        self.t_last = now
+        self.counts["commands"] += 1
+        return cmd.copy()
+
+    def _hold_or_ramp(self, now: float, since: float) -> F64:
+        assert self.last is not None
+        self._lp = None
+        if now - since >= self.safe_pose_after:
+            self.state = State.RAMPING
+            return self._move(self.safe_pose, now, self.ramp_speed)
+        self.state = State.HOLDING
+        return self._move(self.last, now)
+
+    def update(self, target: ArrayLike | None, stamp: float | None = None) -> F64 | None:
+        """One input: a target joint vector (None/non-finite/wrong size = invalid) with its header stamp (s).
+
+        Returns the command to send, or None before the first valid input.
+        """
+        now = self.clock()
+        tgt = None if target is None else np.asarray(target, dtype=float)
+        valid = tgt is not None and tgt.shape == self.lower.shape and bool(np.all(np.isfinite(tgt)))
+        # a stamp further in the future than input_timeout is a clock mismatch: trusting it would never go stale
+        stamp_ok = stamp is not None and math.isfinite(stamp) and stamp - now <= self.input_timeout
+        if not valid or not stamp_ok:
+            self.counts["invalid"] += 1
+            if self.last is None:
+                return None
+            since = self._stale_since(now)
+            if since is not None:
+                return self._hold_or_ramp(now, since)
+            self.state = State.HOLDING
+            return self._move(self.last, now)
+        assert tgt is not None and stamp is not None
+        if self._last_stamp is None or stamp >= self._last_stamp or self._last_stamp - stamp > self.input_timeout:
+            self._last_stamp = float(stamp)   # newest stamp; a big step back is a bag loop, so take it
+        fresh = now - stamp <= self.input_timeout and self._tracking_ok
+        if not fresh:
+            self.counts["stale"] += 1
+            if self.last is None:
+                return None
+            since = self._stale_since(now)
+            return self._hold_or_ramp(now, since if since is not None else now)
+        self.counts["valid"] += 1
+        goal = np.clip(tgt, self.lower, self.upper)
+        if self.cutoff > 0:
+            dt = self._dt(now)
+            if self._lp is None:
+                self._lp = self.last.copy() if self.last is not None else (
+                    self.measured.copy() if self.measured is not None else self.safe_pose.copy())
+            alpha = 1.0 - math.exp(-2.0 * math.pi * self.cutoff * dt)
+            self._lp = self._lp + alpha * (goal - self._lp)
+            goal = self._lp
+        self.state = State.TRACKING
+        return self._move(goal, now)
+
+    def tick(self) -> F64 | None:
+        """Watchdog call (at ``rate_hz``): while input is stale or lost, return the hold/ramp command; else None."""
+        if self.last is None:
+            return None
+        now = self.clock()
+        since = self._stale_since(now)
+        if since is None:
+            return None
+        self.counts["stale"] += 1
+        return self._hold_or_ramp(now, since)

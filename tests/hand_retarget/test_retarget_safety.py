@@ -1,0 +1,236 @@
+"""Safety filter properties: limits, rate bound, hold, stale/lost ramp, first command -- on a simulated clock."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from hand_msgs_py.profile import builtin_profile
+from hand_msgs_py.skeleton import JOINT_NAMES
+from hand_retarget.config import load_config
+from hand_retarget.errors import ConfigError
+from hand_retarget.retarget import Retargeter
+from hand_retarget.safety import SafetyFilter, State
+
+CFG = load_config("allegro_like")
+FIVE = load_config("five_finger")
+
+
+class Clock:
+    """A simulated clock (seconds)."""
+
+    def __init__(self, t: float = 100.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def _check(cmd: np.ndarray, prev: np.ndarray, dt: float, flt: SafetyFilter) -> None:
+    assert cmd.shape == flt.lower.shape
+    assert np.all(np.isfinite(cmd))
+    assert np.all(cmd >= flt.lower) and np.all(cmd <= flt.upper)
+    bound = flt.v_max * min(max(dt, 0.0), flt.max_dt)
+    assert np.all(np.abs(cmd - prev) <= bound + 1e-9), (np.abs(cmd - prev) - bound).max()
+
+
+FLOATS = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                   st.floats(-1e6, 1e6), st.floats(-3.0, 3.0))
+N = len(CFG.joints)
+EVENT = st.tuples(
+    st.one_of(st.floats(0.0, 0.3), st.floats(-0.5, 0.0), st.just(0.02)),      # clock step (may go back)
+    st.sampled_from(["target", "target", "target", "none", "short", "tick", "lost", "found"]),
+    st.lists(FLOATS, min_size=N, max_size=N),
+    st.one_of(st.floats(-0.1, 0.0), st.floats(-2.0, 0.0), st.floats(0.0, 2.0), st.just(float("nan"))),  # stamp
+)
+
+
+@settings(max_examples=120, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(events=st.lists(EVENT, min_size=1, max_size=40), measured=st.booleans(),
+       cutoff=st.sampled_from([0.0, 5.0]))
+def test_filter_never_leaves_limits_or_rate_bound(events, measured, cutoff) -> None:
+    clock = Clock()
+    flt = SafetyFilter(CFG.lower, CFG.upper, CFG.v_max, CFG.safe_pose, clock, 0.25, 0.5, cutoff, 0.25, 0.1)
+    start = CFG.safe_pose
+    if measured:
+        m = np.clip(CFG.safe_pose + 0.3, CFG.lower, CFG.upper)
+        assert flt.set_measured(m)
+        start = m
+    prev, t_prev = start, None
+    for step, kind, values, age in events:
+        clock.t += step
+        cmd = None
+        if kind == "tick":
+            cmd = flt.tick()
+        elif kind == "lost":
+            flt.set_tracking_ok(False)
+        elif kind == "found":
+            flt.set_tracking_ok(True)
+        else:
+            tgt = None if kind == "none" else np.asarray(values[: N - 1] if kind == "short" else values)
+            cmd = flt.update(tgt, clock.t + age)
+        if cmd is not None:
+            dt = flt.first_dt if t_prev is None else clock.t - t_prev
+            _check(cmd, prev, dt, flt)
+            prev, t_prev = cmd, clock.t
+
+
+PARTIAL = st.lists(st.sampled_from(JOINT_NAMES + ("bogus_joint",)), max_size=35)
+
+
+@settings(max_examples=60, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(frames=st.lists(st.tuples(st.floats(0.0, 0.2), PARTIAL, st.lists(FLOATS, min_size=35, max_size=35),
+                                 st.booleans()), min_size=1, max_size=15),
+       mode=st.sampled_from(["joint_map", "vector"]))
+def test_retargeter_random_partial_inputs_stay_safe(frames, mode) -> None:
+    clock = Clock()
+    cfg = FIVE
+    rt = Retargeter(cfg, clock, mode, builtin_profile("user2"))
+    prev, t_prev = cfg.safe_pose, None
+    for step, names, values, full in frames:
+        clock.t += step
+        if full:
+            names = list(JOINT_NAMES)
+        cmd = rt.process(names, values[: len(names)], clock.t)
+        if cmd is not None:
+            dt = rt.filter.first_dt if t_prev is None else clock.t - t_prev
+            _check(cmd, prev, dt, rt.filter)
+            prev, t_prev = cmd, clock.t
+
+
+def test_no_command_before_first_valid_input_and_first_from_safe_pose() -> None:
+    clock = Clock()
+    flt = SafetyFilter.from_config(CFG, clock)
+    assert flt.update(None, clock.t) is None
+    assert flt.update(np.full(N, np.nan), clock.t) is None
+    assert flt.tick() is None
+    assert flt.state is State.WAITING
+    far = CFG.upper.copy()
+    cmd = flt.update(far, clock.t)
+    step = np.abs(cmd - CFG.safe_pose)
+    assert np.all(step <= CFG.v_max * flt.first_dt + 1e-12)
+    assert np.any(step > 0)
+
+
+def test_first_command_starts_from_measured_state() -> None:
+    clock = Clock()
+    rt = Retargeter(CFG, clock, "joint_map")
+    measured = np.clip(CFG.safe_pose + 0.4, CFG.lower, CFG.upper)
+    assert not rt.set_measured(list(CFG.joints)[:-1], measured[:-1])       # incomplete: ignored
+    assert rt.set_measured(list(reversed(CFG.joints)), measured[::-1])      # by name, not order
+    q = np.zeros(len(JOINT_NAMES))
+    target = rt.solver.solve(q)
+    cmd = rt.process(JOINT_NAMES, q, clock.t)
+    bound = CFG.v_max * rt.filter.first_dt
+    np.testing.assert_allclose(cmd, measured + np.clip(target - measured, -bound, bound))
+    assert not np.allclose(cmd, CFG.safe_pose + np.clip(target - CFG.safe_pose, -bound, bound))
+
+
+def test_invalid_input_holds_last_command() -> None:
+    clock = Clock()
+    rt = Retargeter(CFG, clock, "joint_map")
+    q = np.zeros(len(JOINT_NAMES))
+    for _ in range(30):
+        clock.t += 0.02
+        last = rt.process(JOINT_NAMES, q, clock.t)
+    bad = q.copy()
+    bad[3] = np.nan
+    clock.t += 0.02
+    held = rt.process(JOINT_NAMES, bad, clock.t)
+    np.testing.assert_array_equal(held, last)
+    assert "non-finite" in rt.last_error
+    clock.t += 0.02
+    held = rt.process(JOINT_NAMES[:10], q[:10], clock.t)
+    np.testing.assert_array_equal(held, last)
+    assert "lacks" in rt.last_error
+    assert rt.filter.state is State.HOLDING
+
+
+def _run_until_stale(lost: bool) -> tuple[SafetyFilter, Clock, np.ndarray]:
+    clock = Clock()
+    flt = SafetyFilter.from_config(CFG, clock)
+    target = np.clip(CFG.upper * 0.9, CFG.lower, CFG.upper)
+    for _ in range(200):
+        clock.t += 0.02
+        cmd = flt.update(target, clock.t)
+    np.testing.assert_allclose(cmd, target)
+    if lost:
+        flt.set_tracking_ok(False)
+    return flt, clock, cmd
+
+
+@pytest.mark.parametrize("lost", [False, True])
+def test_stale_or_lost_holds_then_ramps_to_safe_pose(lost: bool) -> None:
+    flt, clock, last = _run_until_stale(lost)
+    s = CFG.safety
+    t_stale = clock.t if lost else clock.t + s.input_timeout
+    prev = last
+    states = []
+    # keep sending the old (now stale) frame if not lost; ticks otherwise
+    old_stamp = clock.t
+    while clock.t < t_stale + s.safe_pose_after + 20.0:
+        clock.t += 0.02
+        cmd = flt.update(last, old_stamp if not lost else clock.t) if len(states) % 2 else flt.tick()
+        if cmd is None:
+            assert clock.t - old_stamp <= s.input_timeout + 1e-9 and not lost
+            continue
+        states.append(flt.state)
+        if clock.t < t_stale + s.safe_pose_after - 1e-9:
+            np.testing.assert_array_equal(cmd, last)
+        ramp_bound = s.ramp_speed * CFG.v_max * 0.02 + 1e-12
+        assert np.all(np.abs(cmd - prev) <= ramp_bound)
+        prev = cmd
+    assert State.HOLDING in states and states[-1] is State.RAMPING
+    np.testing.assert_allclose(prev, CFG.safe_pose, atol=1e-9)
+
+
+def test_recovers_from_stale_without_jump() -> None:
+    flt, clock, last = _run_until_stale(lost=True)
+    for _ in range(100):
+        clock.t += 0.02
+        flt.tick()
+    flt.set_tracking_ok(True)
+    clock.t += 0.02
+    before = flt.last.copy()
+    cmd = flt.update(last, clock.t)
+    assert flt.state is State.TRACKING
+    assert np.all(np.abs(cmd - before) <= CFG.v_max * 0.02 + 1e-12)
+
+
+def test_future_stamp_is_invalid_and_cannot_defeat_the_stale_check() -> None:
+    flt, clock, last = _run_until_stale(lost=False)
+    clock.t += 0.02
+    cmd = flt.update(np.clip(last * 0.5, CFG.lower, CFG.upper), clock.t + 60.0)
+    np.testing.assert_array_equal(cmd, last)
+    clock.t += CFG.safety.input_timeout + CFG.safety.safe_pose_after + 0.1
+    flt.tick()
+    assert flt.state is State.RAMPING
+
+
+def test_clock_going_back_does_not_move() -> None:
+    flt, clock, last = _run_until_stale(lost=False)
+    clock.t -= 5.0
+    cmd = flt.update(np.clip(last * 0.0, CFG.lower, CFG.upper), clock.t)
+    np.testing.assert_array_equal(cmd, last)
+
+
+def test_lowpass_smooths_a_step() -> None:
+    clock = Clock()
+    cfg = CFG.replace(safety={"lowpass_cutoff_hz": 1.0, "v_max_scale": 1.0})
+    flt = SafetyFilter.from_config(cfg, clock)
+    raw = SafetyFilter.from_config(CFG, clock)
+    tgt = np.clip(cfg.safe_pose + 0.5, cfg.lower, cfg.upper)
+    clock.t += 0.02
+    a, b = flt.update(tgt, clock.t), raw.update(tgt, clock.t)
+    assert np.linalg.norm(a - cfg.safe_pose) < np.linalg.norm(b - cfg.safe_pose)
+
+
+def test_filter_rejects_bad_parameters() -> None:
+    with pytest.raises(ConfigError, match="v_max"):
+        SafetyFilter(CFG.lower, CFG.upper, np.zeros(N), CFG.safe_pose, Clock())
+    with pytest.raises(ConfigError, match="input_timeout"):
+        SafetyFilter(CFG.lower, CFG.upper, CFG.v_max, CFG.safe_pose, Clock(), input_timeout=0.0)
+    with pytest.raises(ConfigError, match="safety.v_max_scale"):
+        CFG.replace(safety={"v_max_scale": 2.0})
