@@ -1,0 +1,189 @@
+"""The carver node over real rclpy topics: clouds with the set's stamp and world frame; bad input is counted."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from carver_testutil import N_CAM, PARAMS, image_msgs, info_msgs, pose_msgs, small_rig
+from rclpy.executors import SingleThreadedExecutor
+from rosutil import spin_until, wait_matched
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TransformStamped
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+
+from hand_carver.node import make_node
+from hand_msgs_py.contract import latched_qos, reliable_qos
+from hand_msgs_py.convert import numpy_to_image, pointcloud2_to_voxels, stamp_to_ns
+
+pytestmark = pytest.mark.node
+NS = "/t_carver"
+
+
+def _setup(ctx, extra=None, send_pose=range(N_CAM)):
+    params = {**PARAMS, "namespace": NS, "diagnostics_period_s": 0.2, "publish_surface": True, **(extra or {})}
+    node = make_node(params, context=ctx)
+    feeder = __import__("rclpy").create_node("carver_feeder", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(feeder)
+    cams = small_rig()
+    img_pubs = [feeder.create_publisher(Image, f"{NS}/cam{i}/image_raw", reliable_qos(20)) for i in range(N_CAM)]
+    info_pubs = [feeder.create_publisher(CameraInfo, f"{NS}/cam{i}/camera_info", reliable_qos()) for i in range(N_CAM)]
+    pose_pubs = [feeder.create_publisher(TransformStamped, f"{NS}/cam{i}/pose", latched_qos()) for i in range(N_CAM)]
+    clouds, surfaces, diags = [], [], []
+    feeder.create_subscription(PointCloud2, f"{NS}/voxels", clouds.append, reliable_qos(50))
+    feeder.create_subscription(PointCloud2, f"{NS}/voxels_surface", surfaces.append, reliable_qos(50))
+    feeder.create_subscription(DiagnosticArray, "/diagnostics", diags.append, reliable_qos(50))
+    for i in range(N_CAM):
+        if i in send_pose:
+            pose_pubs[i].publish(pose_msgs(cams)[i])
+    for p in img_pubs + info_pubs:
+        wait_matched(ex, p)
+    for i, m in enumerate(info_msgs(cams)):
+        info_pubs[i].publish(m)
+    spin_until(ex, lambda: all(x is not None for x in node.core.intrinsics), 5.0)
+    if len(list(send_pose)) == N_CAM:
+        assert spin_until(ex, lambda: all(x is not None for x in node.core.poses), 5.0)
+    return node, feeder, ex, cams, img_pubs, clouds, surfaces, diags
+
+
+def _last_diag(diags):
+    for arr in reversed(diags):
+        for st in arr.status:
+            if st.name == "hand_carver: carver":
+                return {kv.key: kv.value for kv in st.values}
+    return {}
+
+
+def test_node_publishes_clouds_with_set_stamp_and_world_frame(rclpy_context):
+    node, feeder, ex, cams, pubs, clouds, surfaces, diags = _setup(rclpy_context)
+    try:
+        stamps = [1_000_000_000 + k * 33_333_333 for k in range(3)]
+        for k, stamp in enumerate(stamps):
+            for i, m in enumerate(image_msgs(cams, stamp, shift=0.01 * k)):
+                pubs[i].publish(m)
+        assert spin_until(ex, lambda: len(clouds) >= 3, 15.0), f"got {len(clouds)} clouds"
+        assert [stamp_to_ns(c.header.stamp) for c in clouds] == stamps
+        assert all(c.header.frame_id == "world" for c in clouds)
+        centres, sizes = pointcloud2_to_voxels(clouds[0])
+        assert len(centres) > 100 and np.allclose(sizes, 0.004)
+        assert spin_until(ex, lambda: len(surfaces) >= 3, 5.0)
+        assert 0 < surfaces[0].width < clouds[0].width
+        assert spin_until(ex, lambda: _last_diag(diags).get("sets_out") == "3", 5.0)
+    finally:
+        node.destroy_node()
+        feeder.destroy_node()
+
+
+def test_node_drops_bad_set_keeps_running_and_counts(rclpy_context):
+    node, feeder, ex, cams, pubs, clouds, surfaces, diags = _setup(rclpy_context)
+    try:
+        bad = image_msgs(cams, 2_000_000_000)
+        bad[1] = numpy_to_image(np.zeros((60, 80), np.uint8), "mono8", 2_000_000_000, "cam1_optical")
+        for i, m in enumerate(bad):
+            pubs[i].publish(m)
+        for i, m in enumerate(image_msgs(cams, 3_000_000_000)):
+            pubs[i].publish(m)
+        assert spin_until(ex, lambda: len(clouds) >= 1, 15.0)
+        assert [stamp_to_ns(c.header.stamp) for c in clouds] == [3_000_000_000]
+        assert spin_until(ex, lambda: _last_diag(diags).get("dropped.size_mismatch") == "1", 5.0)
+        d = _last_diag(diags)
+        assert d["sets_out"] == "1" and d["frames_in"] == str(2 * N_CAM)
+    finally:
+        node.destroy_node()
+        feeder.destroy_node()
+
+
+def test_node_missing_pose_is_a_counted_drop(rclpy_context):
+    node, feeder, ex, cams, pubs, clouds, surfaces, diags = _setup(rclpy_context, send_pose=range(N_CAM - 1))
+    try:
+        for i, m in enumerate(image_msgs(cams, 5_000_000_000)):
+            pubs[i].publish(m)
+        assert spin_until(ex, lambda: _last_diag(diags).get("dropped.no_pose") == "1", 10.0)
+        assert clouds == []
+    finally:
+        node.destroy_node()
+        feeder.destroy_node()
+
+
+def test_node_fed_by_simulator_bag(rclpy_context, repo_root):
+    """Frames of a hand_sim bag replayed over topics: one cloud per set, stamped like the images, in world."""
+    from hand_msgs_py.bagio import BagReader
+
+    bag = repo_root / "bags" / "user1_motion_a_4cam"
+    if not (bag / "metadata.yaml").is_file():
+        pytest.skip(f"{bag} not generated (make bags)")
+    ctx = rclpy_context
+    ns = "/t_carver_bag"
+    node = make_node({"num_cameras": 4, "namespace": ns, "image_qos": "reliable"}, context=ctx)
+    feeder = __import__("rclpy").create_node("carver_bag_feeder", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(feeder)
+    pubs, clouds = {}, []
+    feeder.create_subscription(PointCloud2, f"{ns}/voxels", clouds.append, reliable_qos(50))
+    types = {"image_raw": (Image, reliable_qos(50)), "camera_info": (CameraInfo, reliable_qos(50)),
+             "pose": (TransformStamped, latched_qos())}
+    try:
+        for i in range(4):
+            for kind, (cls, qos) in types.items():
+                pubs[f"/hand/cam{i}/{kind}"] = feeder.create_publisher(cls, f"{ns}/cam{i}/{kind}", qos)
+        for p in pubs.values():
+            wait_matched(ex, p)
+        image_stamps = []
+        with BagReader(bag) as r:
+            for topic, _, _, msg in r.messages(list(pubs)):
+                if topic.endswith("image_raw"):
+                    if len(image_stamps) >= 4 * 4:
+                        break
+                    image_stamps.append(stamp_to_ns(msg.header.stamp))
+                pubs[topic].publish(msg)
+                ex.spin_once(timeout_sec=0.0)
+        sets = sorted(set(image_stamps))
+        assert spin_until(ex, lambda: len(clouds) >= len(sets), 20.0), f"{len(clouds)} clouds for {len(sets)} sets"
+        assert [stamp_to_ns(c.header.stamp) for c in clouds] == sets
+        assert all(c.header.frame_id == "world" for c in clouds)
+        centres, sizes = pointcloud2_to_voxels(clouds[-1])
+        assert len(centres) > 5000 and np.allclose(sizes, 0.002)
+        assert np.all(np.abs(centres) <= 0.128 + 1e-6)
+    finally:
+        node.destroy_node()
+        feeder.destroy_node()
+
+
+def test_node_with_rig_file_needs_no_calibration_topics(rclpy_context, tmp_path):
+    from hand_msgs_py.camera import Rig, save_rig
+
+    cams = small_rig()
+    rig_path = save_rig(Rig(tuple(cams)), tmp_path / "rig.yaml")
+    ctx = rclpy_context
+    ns = "/t_carver_rig"
+    node = make_node({**PARAMS, "namespace": ns, "rig_file": str(rig_path), "sync.mode": "approximate",
+                      "sync.slop": 0.002}, context=ctx)
+    feeder = __import__("rclpy").create_node("carver_rig_feeder", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(feeder)
+    clouds = []
+    feeder.create_subscription(PointCloud2, f"{ns}/voxels", clouds.append, reliable_qos(50))
+    pubs = [feeder.create_publisher(Image, f"{ns}/cam{i}/image_raw", reliable_qos(20)) for i in range(N_CAM)]
+    try:
+        assert node.count_subscribers(f"{ns}/cam0/camera_info") == 0
+        for p in pubs:
+            wait_matched(ex, p)
+        msgs = image_msgs(cams, 4_000_000_000)
+        for i, m in enumerate(msgs):
+            m.header.stamp.nanosec += 1000 * i          # nearly, not exactly, the same stamp
+            pubs[i].publish(m)
+        assert spin_until(ex, lambda: len(clouds) >= 1, 10.0)
+        assert stamp_to_ns(clouds[0].header.stamp) == 4_000_000_000
+    finally:
+        node.destroy_node()
+        feeder.destroy_node()
+
+
+def test_node_rejects_invalid_parameters(rclpy_context):
+    from hand_carver.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="out_of_view"):
+        make_node({"out_of_view": "maybe"}, context=rclpy_context)
