@@ -12,10 +12,13 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <!-- optional, not declared: bench.py renders with hand_sim when it is installed (else its own synthetic scenes)
+       and compares against open3d (PyPI only, pinned in requirements.txt; rosdep-style name python3-open3d) -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>hand_sim</test_depend>

@@ -15,9 +15,12 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
-  <!-- bagio: rosbags (pure-Python rosbag2 reader/writer, PyPI only; pinned in requirements.txt) -->
+  <!-- bagio: rosbags (pure-Python rosbag2 reader/writer) is PyPI only, pinned in requirements.txt; no rosdep key
+       exists, python3-rosbags is the rosdep-style name it would get -->
+  <exec_depend>python3-rosbags</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>std_msgs</test_depend>
   <test_depend>visualization_msgs</test_depend>
   <test_depend>diagnostic_msgs</test_depend>
 

@@ -7,7 +7,7 @@ Every bad input becomes a throttled warning and a counted drop in ``/diagnostics
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -66,10 +66,10 @@ class CarverNode(Node):
         for i in range(n):
             self._subs.append(self.create_subscription(Image, image_topic(i, ns), self._image_cb(i), img_qos))
             if rig is None:
-                self._subs.append(self.create_subscription(CameraInfo, camera_info_topic(i, ns), self._info_cb(i),
-                                                           img_qos))
+                self._subs.append(self.create_subscription(CameraInfo, camera_info_topic(i, ns),
+                                                           self._calib_cb(i, self.core.set_camera_info), img_qos))
                 self._subs.append(self.create_subscription(TransformStamped, camera_pose_topic(i, ns),
-                                                           self._pose_cb(i), latched_qos()))
+                                                           self._calib_cb(i, self.core.set_pose), latched_qos()))
         self.create_timer(0.1, self._poll)
         self.create_timer(cfg.diagnostics_period_s, self.publish_diagnostics)
         src = f"rig file {cfg.rig_file}" if rig is not None else "camera_info/pose topics"
@@ -84,19 +84,11 @@ class CarverNode(Node):
             self.sync.add(i, stamp_to_ns(msg.header.stamp), msg)
         return cb
 
-    def _info_cb(self, i: int):
-        def cb(msg: CameraInfo) -> None:
+    def _calib_cb(self, i: int, setter: Callable[[int, Any], None]):
+        """Callback for camera ``i``'s CameraInfo or pose: store it, then retry sets held back for calibration."""
+        def cb(msg: CameraInfo | TransformStamped) -> None:
             try:
-                self.core.set_camera_info(i, msg)
-            except FrameError as exc:
-                self._warn(exc.reason, str(exc))
-            self._handle(self.core.retry(time.monotonic()))
-        return cb
-
-    def _pose_cb(self, i: int):
-        def cb(msg: TransformStamped) -> None:
-            try:
-                self.core.set_pose(i, msg)
+                setter(i, msg)
             except FrameError as exc:
                 self._warn(exc.reason, str(exc))
             self._handle(self.core.retry(time.monotonic()))

@@ -189,12 +189,17 @@ class _ViewSet:
         seen = front & (u >= 0) & (v >= 0) & (u < self.w[c]) & (v < self.h[c])
         ui = np.where(seen, u, 0).astype(np.int32)
         vi = np.where(seen, v, 0).astype(np.int32)
+        hit = self._lookup(sil_flat, c, ui, vi)
+        hit &= seen
+        return seen, hit
+
+    def _lookup(self, sil_flat: NDArray[np.bool_], c: int, ui: NDArray[np.int32], vi: NDArray[np.int32]
+                ) -> NDArray[np.bool_]:
+        """Silhouette bits at pixels (``ui``, ``vi``) of camera ``c`` in the flat padded stack (``vi`` is reused)."""
         vi += c * self.hmax
         vi *= self.wmax
         vi += ui
-        hit = sil_flat[vi]
-        hit &= seen
-        return seen, hit
+        return sil_flat[vi]
 
     def block_votes(self, blocks: NDArray[np.int32], offs_local: NDArray[np.float32], c: int, leaf: float,
                     sil_flat: NDArray[np.bool_], near: float, sure_seen: bool
@@ -232,10 +237,7 @@ class _ViewSet:
             seen = (w > np.float32(near)) & (u >= 0) & (v >= 0) & (u < self.w[c]) & (v < self.h[c])
             ui = np.where(seen, u, 0).astype(np.int32)
             vi = np.where(seen, v, 0).astype(np.int32)
-        vi += c * self.hmax
-        vi *= self.wmax
-        vi += ui
-        hit = sil_flat[vi]
+        hit = self._lookup(sil_flat, c, ui, vi)
         if seen is not None:
             hit &= seen
         return seen, hit

@@ -46,10 +46,12 @@ class _Pending:
 
     @property
     def lo(self) -> int:
+        """Earliest stamp (ns) in the set."""
         return min(s for s, _ in self.frames.values())
 
     @property
     def hi(self) -> int:
+        """Latest stamp (ns) in the set."""
         return max(s for s, _ in self.frames.values())
 
 

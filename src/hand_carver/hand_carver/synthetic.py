@@ -159,7 +159,7 @@ def capsule_hand(centre: Sequence[float] = (0.0, 0.0, 0.0), curl: float = 0.0) -
                            Capsule(tuple(c + [0.05, -0.03, 0.0]), tuple(c + [0.05, 0.03, 0.0]), 0.022)]
     lengths = {"index": (0.045, 0.026, 0.022), "middle": (0.05, 0.03, 0.024), "ring": (0.046, 0.028, 0.023),
                "pinky": (0.036, 0.022, 0.02)}
-    for k, (name, ls) in enumerate(lengths.items()):
+    for k, ls in enumerate(lengths.values()):
         p = c + np.array([0.075, 0.03 - 0.02 * k, 0.0])
         ang = 0.0
         for j, length in enumerate(ls):

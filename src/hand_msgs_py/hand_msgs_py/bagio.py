@@ -34,6 +34,7 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, ReaderEr
 from rosbags.rosbag2 import Writer, WriterError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from .atomic import atomic_write_text
 from .contract import TF_MSGTYPE, TF_STATIC_TOPIC
 from .convert import ns_to_stamp, stamp_to_ns
 from .errors import BagError
@@ -148,11 +149,7 @@ def write_checksums(bag_dir: str | os.PathLike[str]) -> Path:
         raise BagError(f"bag directory {root} does not exist")
     files = sorted(p for p in root.iterdir() if p.is_file() and p.name != CHECKSUM_FILE)
     text = "".join(f"{sha256_file(p)}  {p.name}\n" for p in files)
-    target = root / CHECKSUM_FILE
-    tmp = root / f".{CHECKSUM_FILE}.tmp"
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, target)
-    return target
+    return atomic_write_text(root / CHECKSUM_FILE, text, overwrite=True)
 
 
 def verify_checksums(bag_dir: str | os.PathLike[str]) -> None:

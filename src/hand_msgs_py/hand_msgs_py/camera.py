@@ -128,6 +128,19 @@ class Camera:
         return cls(name, intrinsics, make_transform(np.stack([x, y, z], axis=1), eye))
 
 
+def plumb_bob_distort(x: ArrayLike, y: ArrayLike, k1: ArrayLike, k2: ArrayLike, p1: ArrayLike, p2: ArrayLike,
+                      k3: ArrayLike) -> tuple[F64, F64]:
+    """Distorted normalized coordinates (x_d, y_d) under plumb_bob (k1 k2 p1 p2 k3); coefficients broadcast.
+
+    The one implementation of the lens model: :func:`project_camera_points` and per-row solvers (bundle adjustment
+    with one intrinsics row per observation) both call it.
+    """
+    r2 = x * x + y * y
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    return (x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
+            y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y)
+
+
 def project_camera_points(intr: Intrinsics, pc: ArrayLike) -> F64:
     """Project (..., 3) optical-frame points with K and plumb_bob D to (..., 2) pixel coordinates."""
     pc = np.asarray(pc, dtype=float)
@@ -137,12 +150,7 @@ def project_camera_points(intr: Intrinsics, pc: ArrayLike) -> F64:
         x = pc[..., 0] / zs
         y = pc[..., 1] / zs
     if intr.has_distortion:
-        k1, k2, p1, p2, k3 = intr.D
-        r2 = x * x + y * y
-        radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-        xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-        yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-        x, y = xd, yd
+        x, y = plumb_bob_distort(x, y, *intr.D)
     k = intr.K
     u = k[0, 0] * x + k[0, 1] * y + k[0, 2]
     v = k[1, 1] * y + k[1, 2]

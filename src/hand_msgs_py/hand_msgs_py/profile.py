@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from .atomic import atomic_write
 from .errors import ProfileError, ProfileNameError
-from .skeleton import (DIGITS, FINGER_SEGMENTS, FINGERS, JOINT_NAMES, LINK_INDEX, LINK_NAMES, THUMB, THUMB_SEGMENTS,
+from .skeleton import (DIGITS, FINGER_SEGMENTS, FINGERS, JOINT_NAMES, LINK_NAMES, THUMB, THUMB_SEGMENTS,
                        DIP_COUPLING, default_joint_limits)
 
 SCHEMA_VERSION = 1

@@ -23,12 +23,12 @@ import argparse
 import json
 import sys
 import time
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from hand_msgs_py.profile import load_profile
+from hand_msgs_py.profile import HandProfile, load_profile
 from hand_msgs_py.skeleton import JOINT_NAMES
 
 from .config import RobotHandConfig, load_config
@@ -62,7 +62,8 @@ def reachable_mask(solver: VectorSolver, targets: np.ndarray, samples: int, tol:
     return ok
 
 
-def run_mode(cfg: RobotHandConfig, mode: str, motions: list, profile, backend: str = "lm") -> dict:
+def run_mode(cfg: RobotHandConfig, mode: str, motions: list[Any], profile: HandProfile, backend: str = "lm"
+             ) -> dict[str, Any]:
     """Run one hand/mode over the motions; return timings, commands, solver outputs and targets."""
     t_now = [0.0]
     rt = Retargeter(cfg, lambda: t_now[0], mode, profile, backend)

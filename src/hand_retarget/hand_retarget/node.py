@@ -23,6 +23,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, ROBOT_COMMANDS_TOPIC, ROBOT_STATE_TOPIC,
                                    USER_MODEL_TOPIC, latched_qos, reliable_qos)
+from hand_msgs_py.convert import stamp_to_ns
 from hand_msgs_py.errors import HandMsgsError
 from hand_msgs_py.profile import load_profile, profile_from_yaml
 
@@ -95,7 +96,7 @@ class RetargeterNode(Node):
             self.traj_pub.publish(tr)
 
     def _on_joints(self, msg: JointState) -> None:
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        stamp = stamp_to_ns(msg.header.stamp) * 1e-9   # the same int-ns -> s conversion as _now()
         try:
             cmd = self.core.process(list(msg.name), list(msg.position), stamp)
         except (RetargetError, ValueError) as exc:

@@ -29,12 +29,12 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 from scipy.sparse import coo_matrix
 
-from hand_msgs_py.camera import Camera, Intrinsics, Rig
+from hand_msgs_py.camera import Camera, Intrinsics, Rig, plumb_bob_distort
 from hand_msgs_py.transforms import invert_transform, make_transform, rot_x
 
 from .charuco import BoardSpec, Detection, collinear
-from .errors import (CalibrationError, CameraNeverSawBoardError, DetectionError, InputError, TooFewCornersError,
-                     ViewGraphError)
+from .errors import (CalibOptionsError, CalibrationError, CameraNeverSawBoardError, DetectionError, InputError,
+                     TooFewCornersError, ViewGraphError)
 
 F64 = NDArray[np.float64]
 
@@ -61,22 +61,22 @@ class CalibOptions:
 
     def __post_init__(self) -> None:
         if self.min_corners < 6:
-            raise ValueError(f"min_corners must be >= 6 (a homography needs well over 4 points), got "
-                             f"{self.min_corners}")
+            raise CalibOptionsError(f"min_corners must be >= 6 (a homography needs well over 4 points), got "
+                                    f"{self.min_corners}")
         if self.min_views < 2:
-            raise ValueError(f"min_views must be >= 2 (planar intrinsics need several orientations), got "
-                             f"{self.min_views}")
+            raise CalibOptionsError(f"min_views must be >= 2 (planar intrinsics need several orientations), got "
+                                    f"{self.min_views}")
         if not 0.0 < self.max_incidence_deg <= 90.0:
-            raise ValueError(f"max_incidence_deg must be in (0, 90], got {self.max_incidence_deg}")
+            raise CalibOptionsError(f"max_incidence_deg must be in (0, 90], got {self.max_incidence_deg}")
         if self.loss not in LOSSES:
-            raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
+            raise CalibOptionsError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if not self.f_scale_px > 0:
-            raise ValueError(f"f_scale_px must be positive, got {self.f_scale_px}")
+            raise CalibOptionsError(f"f_scale_px must be positive, got {self.f_scale_px}")
         if self.outlier_factor != 0 and self.outlier_factor < 2.0:
-            raise ValueError(f"outlier_factor must be 0 (off) or >= 2 (times the robust RMS), got "
-                             f"{self.outlier_factor}")
+            raise CalibOptionsError(f"outlier_factor must be 0 (off) or >= 2 (times the robust RMS), got "
+                                    f"{self.outlier_factor}")
         if not self.world:
-            raise ValueError("world must be 'board' or a camera name")
+            raise CalibOptionsError("world must be 'board' or a camera name")
 
 
 @dataclass
@@ -178,11 +178,7 @@ def _project(pc: F64, intr: F64) -> F64:
     zs = np.where(np.abs(z) < 1e-9, 1e-9, z)
     x = pc[:, 0] / zs
     y = pc[:, 1] / zs
-    k1, k2, p1, p2, k3 = intr[:, 4], intr[:, 5], intr[:, 6], intr[:, 7], intr[:, 8]
-    r2 = x * x + y * y
-    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    xd, yd = plumb_bob_distort(x, y, *intr[:, 4:9].T)
     return np.stack([intr[:, 0] * xd + intr[:, 2], intr[:, 1] * yd + intr[:, 3]], axis=1)
 
 
@@ -485,9 +481,3 @@ def calibrate_rig(spec: BoardSpec, names: Sequence[str], sizes: Sequence[tuple[i
 def world_from_board_pose(T_ref_board: F64) -> F64:
     """T_world_ref for the "board" world convention given the first board pose in any reference frame."""
     return invert_transform(np.asarray(T_ref_board, dtype=float) @ T_BOARD_WORLD)
-
-
-def express_rig(rig: Rig, T_new_old: F64) -> Rig:
-    """The same rig with every camera pose re-expressed through ``T_new_old`` (for ground-truth comparisons)."""
-    return Rig(tuple(Camera(c.name, c.intrinsics, np.asarray(T_new_old) @ c.T_world_cam) for c in rig.cameras),
-               rig.frame_id)

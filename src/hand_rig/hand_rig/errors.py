@@ -27,6 +27,10 @@ class ViewGraphError(HandRigError, ValueError):
     """The view graph is disconnected: some cameras share no view with the others."""
 
 
+class CalibOptionsError(HandRigError, ValueError):
+    """Calibration options are out of range (corner/view minimums, loss, incidence, outlier factor, world)."""
+
+
 class CalibrationError(HandRigError, RuntimeError):
     """The optimisation failed or produced a non-finite or implausible result."""
 

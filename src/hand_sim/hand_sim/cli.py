@@ -12,6 +12,7 @@ from typing import Any, Sequence
 import cv2
 import numpy as np
 from hand_msgs_py import contract
+from hand_msgs_py.atomic import atomic_write
 from hand_msgs_py.bagio import BagReader
 from hand_msgs_py.camera import load_rig
 from hand_msgs_py.convert import image_to_numpy, stamp_to_ns
@@ -21,7 +22,7 @@ from hand_msgs_py.transforms import pose6_to_matrix
 from tqdm import tqdm
 
 from .bag import IMAGE_MODES, write_sim_bag
-from .errors import SimError
+from .errors import RenderError, SimError
 from .motions import MOTIONS, Motion, motion_by_name, motion_from_csv
 from .primitives import hand_primitives
 from .render import SilhouetteNoise, SilhouetteRenderer
@@ -72,7 +73,10 @@ def cmd_render(args: argparse.Namespace) -> int:
     rows = []
     for i, (cam, img) in enumerate(zip(rig.cameras, imgs)):
         path = out / f"{cam.name}.png"
-        cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR) if img.ndim == 3 else img)
+        ok, png = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR) if img.ndim == 3 else img)
+        if not ok:
+            raise RenderError(f"PNG encoding of the {cam.name} frame failed")
+        atomic_write(path, lambda p, data=png: p.write_bytes(data.tobytes()), overwrite=True)
         ys, xs = np.nonzero(masks[i])
         bbox = [int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())] if len(xs) else None
         rows.append({"camera": cam.name, "png": str(path), "silhouette_px": int(len(xs)), "bbox_xyxy": bbox})

@@ -149,8 +149,7 @@ def finger_flex_joints(digit: str) -> tuple[str, ...]:
 def _close(q: F64, digit: str, amount: F64, limits: Mapping[str, tuple[float, float]], frac: float) -> None:
     """Add a closing of ``digit`` by ``amount`` (0..1) x ``frac`` of each flexion joint's upper limit (in place)."""
     for j in finger_flex_joints(digit):
-        lo, hi = limits[j]
-        target = frac * hi
+        target = frac * limits[j][1]
         q[:, JOINT_INDEX[j]] = q[:, JOINT_INDEX[j]] * (1.0 - amount) + target * amount
 
 

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from hand_msgs_py.kinematics import HandKinematics
 from hand_msgs_py.profile import HandProfile
-from hand_msgs_py.skeleton import FINGERS, KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, THUMB
+from hand_msgs_py.skeleton import (FINGER_SEGMENTS, FINGERS, KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, THUMB,
+                                   THUMB_SEGMENTS)
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import RenderError
@@ -99,27 +100,18 @@ def hand_primitives(profile: HandProfile, q: ArrayLike, wrist: ArrayLike | None 
     kp = fk.keypoints[0]
     lr = fk.link_R[0]
     ends, radii, links = [], [], []
-    for f in FINGERS:
-        names = ("cmc", "mcp", "pip", "dip", "tip")
+    chains = [(f, ("cmc", "mcp", "pip", "dip", "tip"), FINGER_SEGMENTS) for f in FINGERS]
+    chains.append((THUMB, ("cmc", "mcp", "ip", "tip"), THUMB_SEGMENTS))
+    for f, names, segs in chains:
         pts = [kp[KEYPOINT_INDEX[f"{f}_{n}"]] for n in names]
-        rr = list(profile.radii[f]) + [profile.radii[f][3] * TIP_TAPER]
-        for s, seg in enumerate(("metacarpal", "proximal", "middle", "distal")):
+        rr = list(profile.radii[f]) + [profile.radii[f][-1] * TIP_TAPER]
+        for s, seg in enumerate(segs):
             a, b = pts[s], pts[s + 1]
             if seg == "distal":
-                b = b - lr[LINK_INDEX[f"{f}_distal"], :, 0] * rr[4]
+                b = b - lr[LINK_INDEX[f"{f}_distal"], :, 0] * rr[-1]
             ends.append((a, b))
             radii.append((rr[s], rr[s + 1]))
             links.append(LINK_INDEX[f"{f}_{seg}"])
-    tn = ("cmc", "mcp", "ip", "tip")
-    tp = [kp[KEYPOINT_INDEX[f"{THUMB}_{n}"]] for n in tn]
-    tr = list(profile.radii[THUMB]) + [profile.radii[THUMB][2] * TIP_TAPER]
-    for s, seg in enumerate(("metacarpal", "proximal", "distal")):
-        a, b = tp[s], tp[s + 1]
-        if seg == "distal":
-            b = b - lr[LINK_INDEX[f"{THUMB}_distal"], :, 0] * tr[3]
-        ends.append((a, b))
-        radii.append((tr[s], tr[s + 1]))
-        links.append(LINK_INDEX[f"{THUMB}_{seg}"])
 
     # Palm slab: a quadrilateral in the palm plane (wrist frame z = 0), rigid with the palm link.
     pal = profile.palm
@@ -137,7 +129,8 @@ def hand_primitives(profile: HandProfile, q: ArrayLike, wrist: ArrayLike | None 
     # Thenar eminence: ellipsoid along the thumb metacarpal, pushed toward the palm (-z of the wrist).
     rt = lr[LINK_INDEX[f"{THUMB}_metacarpal"]]
     lt = profile.links[THUMB][0]
-    centre = tp[0] + rt[:, 0] * (0.45 * lt) - r0[:, 2] * (0.25 * pal.thickness) - r0[:, 1] * (0.1 * lt)
+    centre = (kp[KEYPOINT_INDEX[f"{THUMB}_cmc"]] + rt[:, 0] * (0.45 * lt) - r0[:, 2] * (0.25 * pal.thickness)
+              - r0[:, 1] * (0.1 * lt))
     axes = np.array([0.62 * lt, 1.3 * profile.radii[THUMB][0], 1.05 * profile.radii[THUMB][0]])
     return HandPrimitives(
         cone_ends=np.asarray(ends, dtype=float), cone_radii=np.asarray(radii, dtype=float),
