@@ -1,0 +1,260 @@
+"""``hand_ukf tracker``: the rclpy front door of :class:`hand_ukf.tracker.Tracker`.
+
+Subscribes ``/hand/voxels`` (PointCloud2 with a ``size`` field) and the profile (``/hand/user_model``,
+transient-local std_msgs/String YAML, unless the ``profile`` parameter names a file or a built-in profile).
+Publishes ``/hand/joint_states`` (the 29 named joints, coupled DIPs included, velocities from the state, stamp = the
+voxels' stamp), ``/hand/wrist_pose`` (PoseStamped in ``world``), ``/hand/markers`` (skeleton LINE_LIST + SPHERE_LIST),
+``/hand/tracking_ok`` (std_msgs/Bool: false while predicting only, after a reset or without input for
+``sensor_timeout``) and ``/diagnostics``.  Without a profile within ``profile_timeout`` seconds the node fails at
+start with an error naming both sources.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PoseStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Bool, ColorRGBA, String
+from visualization_msgs.msg import Marker, MarkerArray
+
+from hand_msgs_py import contract
+from hand_msgs_py.convert import (matrix_to_pose_stamped, ns_to_stamp, pointcloud2_to_voxels, stamp_to_ns,
+                                  vector_to_joint_state)
+from hand_msgs_py.errors import ConversionError, ProfileError
+from hand_msgs_py.profile import HandProfile, load_profile, profile_from_yaml
+from hand_msgs_py.skeleton import FINGERS, JOINT_NAMES, KEYPOINT_INDEX, THUMB
+from hand_msgs_py.transforms import pose6_to_matrix
+
+from .config import TrackerConfig
+from .errors import ConfigError, HandUkfError, ProfileSourceError
+from .tracker import Estimate, Tracker
+
+TRACKING_OK_TOPIC = "/hand/tracking_ok"
+BONES: tuple[tuple[int, int], ...] = tuple(
+    [(KEYPOINT_INDEX["wrist"], KEYPOINT_INDEX[f"{d}_cmc"]) for d in FINGERS + (THUMB,)]
+    + [(KEYPOINT_INDEX[f"{f}_{a}"], KEYPOINT_INDEX[f"{f}_{b}"]) for f in FINGERS
+       for a, b in (("cmc", "mcp"), ("mcp", "pip"), ("pip", "dip"), ("dip", "tip"))]
+    + [(KEYPOINT_INDEX[f"{THUMB}_{a}"], KEYPOINT_INDEX[f"{THUMB}_{b}"])
+       for a, b in (("cmc", "mcp"), ("mcp", "ip"), ("ip", "tip"))])
+
+
+def _ros_default(v: Any) -> Any:
+    """A config default as a ROS parameter value (tuples -> lists of floats)."""
+    if isinstance(v, tuple):
+        return [str(x) for x in v] if v and isinstance(v[0], str) else [float(x) for x in v]
+    return v
+
+
+class TrackerNode(Node):
+    """Parameters -> TrackerConfig; voxels -> Tracker.step -> joint states, wrist pose, markers, diagnostics."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("hand_ukf_tracker", **kwargs)
+        defaults = TrackerConfig().to_dict()
+        for name, value in defaults.items():
+            if name == "dof_set":
+                self.declare_parameter(name, "default")
+            else:
+                self.declare_parameter(name, _ros_default(value))
+        self.declare_parameter("profile", "")
+        self.declare_parameter("profile_timeout", 5.0)
+        self.declare_parameter("frame_id", contract.WORLD_FRAME)
+        self.declare_parameter("publish_markers", True)
+        values = {n: self.get_parameter(n).value for n in defaults}
+        dof = str(values["dof_set"])
+        values["dof_set"] = tuple(s.strip() for s in dof.split(",")) if "," in dof else dof
+        for n, v in values.items():
+            if isinstance(v, list):
+                values[n] = tuple(v)
+        self.config = TrackerConfig.from_dict(values)
+        self.profile_timeout = float(self.get_parameter("profile_timeout").value)
+        if not (0.0 < self.profile_timeout <= 3600.0):
+            raise ConfigError("profile_timeout", f"must be in (0, 3600] s, got {self.profile_timeout}")
+        self.frame_id = str(self.get_parameter("frame_id").value)
+        self.publish_markers = bool(self.get_parameter("publish_markers").value)
+
+        self.tracker: Tracker | None = None
+        self.profile_source = ""
+        self.conversion_errors = 0
+        self._last_input_wall = time.monotonic()
+        self._timed_out = False
+        self._last_status = "waiting for voxels"
+
+        self.pub_js = self.create_publisher(JointState, contract.JOINT_STATES_TOPIC, contract.reliable_qos())
+        self.pub_pose = self.create_publisher(PoseStamped, contract.WRIST_POSE_TOPIC, contract.reliable_qos())
+        self.pub_markers = self.create_publisher(MarkerArray, contract.MARKERS_TOPIC, contract.reliable_qos())
+        self.pub_ok = self.create_publisher(Bool, TRACKING_OK_TOPIC, contract.reliable_qos())
+        self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, contract.reliable_qos())
+
+        path = str(self.get_parameter("profile").value)
+        if path:
+            try:
+                self._set_profile(load_profile(path), f"parameter profile={path}")
+            except ProfileError as exc:
+                raise ProfileSourceError(f"cannot load the profile named by parameter 'profile' ({path}): {exc}") \
+                    from exc
+        self.sub_model = self.create_subscription(String, contract.USER_MODEL_TOPIC, self._on_model,
+                                                  contract.latched_qos())
+        self.sub_vox = self.create_subscription(PointCloud2, contract.VOXELS_TOPIC, self._on_voxels,
+                                                contract.reliable_qos(depth=5))
+        self.timer = self.create_timer(1.0 / self.config.frequency, self._watchdog)
+
+    # ------------------------------------------------------------------ profile
+    def _set_profile(self, profile: HandProfile, source: str) -> None:
+        self.tracker = Tracker(profile, self.config)
+        self.profile_source = source
+        self.get_logger().info(f"tracking with profile '{profile.name}' from {source} "
+                               f"(n = {self.tracker.layout.n}, m = {self.tracker.obs.m})")
+
+    def _on_model(self, msg: String) -> None:
+        if self.profile_source.startswith("parameter"):
+            return
+        try:
+            profile = profile_from_yaml(msg.data, contract.USER_MODEL_TOPIC)
+        except ProfileError as exc:
+            self.get_logger().error(f"ignoring invalid profile on {contract.USER_MODEL_TOPIC}: {exc}")
+            return
+        self._set_profile(profile, contract.USER_MODEL_TOPIC)
+
+    def wait_for_profile(self, executor: Any = None) -> None:
+        """Spin until a profile is known or ``profile_timeout`` passes; raise ProfileSourceError naming the sources."""
+        end = time.monotonic() + self.profile_timeout
+        while self.tracker is None and time.monotonic() < end:
+            if executor is None:
+                rclpy.spin_once(self, timeout_sec=0.05)
+            else:
+                executor.spin_once(timeout_sec=0.05)
+        if self.tracker is None:
+            raise ProfileSourceError(
+                f"no hand profile within {self.profile_timeout:.1f} s: set parameter 'profile' (a profile YAML path "
+                f"or a built-in name: user1, user2, user3, child) or publish one on {contract.USER_MODEL_TOPIC} "
+                f"(transient-local std_msgs/String YAML, e.g. from hand_calib)")
+
+    # ------------------------------------------------------------------ input
+    def _on_voxels(self, msg: PointCloud2) -> None:
+        self._last_input_wall = time.monotonic()
+        self._timed_out = False
+        if self.tracker is None:
+            self._last_status = "voxels received before any profile"
+            return
+        try:
+            centres, sizes = pointcloud2_to_voxels(msg)
+        except ConversionError as exc:
+            self.conversion_errors += 1
+            self._last_status = f"bad voxel cloud: {exc}"
+            self.get_logger().warn(self._last_status, throttle_duration_sec=2.0)
+            self._publish_diag(None)
+            return
+        stamp = stamp_to_ns(msg.header.stamp)
+        try:
+            est = self.tracker.step(stamp, centres, sizes if len(sizes) else 0.0)
+        except HandUkfError as exc:
+            self._last_status = f"tracker error: {exc}"
+            self.get_logger().error(self._last_status, throttle_duration_sec=2.0)
+            self._publish_diag(None)
+            return
+        if est is not None:
+            self._publish(est)
+            self._last_status = est.status
+        self._publish_diag(est)
+
+    def _watchdog(self) -> None:
+        if self.tracker is None or self._timed_out:
+            return
+        if time.monotonic() - self._last_input_wall > self.config.sensor_timeout:
+            self._timed_out = True
+            self._last_status = f"no voxels for more than sensor_timeout = {self.config.sensor_timeout} s"
+            self.pub_ok.publish(Bool(data=False))
+            self._publish_diag(None)
+
+    # ------------------------------------------------------------------ output
+    def _publish(self, est: Estimate) -> None:
+        if not (np.all(np.isfinite(est.q)) and np.all(np.isfinite(est.wrist)) and np.all(np.isfinite(est.dq))):
+            self._last_status = "non-finite estimate withheld"
+            return
+        stamp = ns_to_stamp(est.stamp_ns)
+        js = vector_to_joint_state(JOINT_NAMES, est.q, est.dq, stamp=stamp)
+        self.pub_js.publish(js)
+        self.pub_pose.publish(matrix_to_pose_stamped(pose6_to_matrix(est.wrist), self.frame_id, stamp))
+        self.pub_ok.publish(Bool(data=bool(est.ok)))
+        if self.publish_markers:
+            self.pub_markers.publish(self._markers(est, stamp))
+
+    def _markers(self, est: Estimate, stamp: Any) -> MarkerArray:
+        kp = est.keypoints
+        col = ColorRGBA(r=0.1, g=0.8, b=0.2, a=1.0) if est.ok else ColorRGBA(r=0.9, g=0.5, b=0.1, a=1.0)
+        out = MarkerArray()
+        for mid, (typ, pts, scale) in enumerate(((Marker.LINE_LIST, [kp[i] for b in BONES for i in b], 0.004),
+                                                 (Marker.SPHERE_LIST, list(kp), 0.008))):
+            m = Marker()
+            m.header.stamp = stamp
+            m.header.frame_id = self.frame_id
+            m.ns = "hand_ukf"
+            m.id = mid
+            m.type = typ
+            m.action = Marker.ADD
+            m.pose.orientation.w = 1.0
+            m.scale.x = m.scale.y = m.scale.z = scale
+            m.color = col
+            m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in pts]
+            out.markers.append(m)
+        return out
+
+    def _publish_diag(self, est: Estimate | None) -> None:
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg() if est is None else ns_to_stamp(est.stamp_ns)
+        st = DiagnosticStatus()
+        st.name = "hand_ukf: tracker"
+        st.hardware_id = self.profile_source or "no profile"
+        ok = est is not None and est.ok
+        st.level = DiagnosticStatus.OK if ok else DiagnosticStatus.WARN
+        st.message = self._last_status
+        c = self.tracker.counters if self.tracker is not None else None
+        vals = {"update_ms": f"{est.update_ms:.2f}" if est else "",
+                "nis": f"{est.nis:.4f}" if est else "",
+                "trace_P": f"{est.trace_p:.6g}" if est else "",
+                "resets": str(c.resets if c else 0),
+                "reset_reasons": str(c.reset_reasons if c else {}),
+                "stale_stamps_dropped": str(c.stale_stamps if c else 0),
+                "points_dropped": str(c.points_dropped if c else 0),
+                "bad_inputs_dropped": str((c.bad_inputs if c else 0) + self.conversion_errors),
+                "predict_only": str(c.predict_only if c else 0),
+                "covariance_repairs": str(self.tracker.ukf.repairs if self.tracker is not None else 0),
+                "frames": str(c.frames if c else 0)}
+        st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
+        arr.status = [st]
+        self.pub_diag.publish(arr)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run hand_ukf tracker``; fails at start without a profile (exit status 1)."""
+    rclpy.init(args=args)
+    node: TrackerNode | None = None
+    code = 0
+    try:
+        node = TrackerNode()
+        node.wait_for_profile()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ProfileSourceError, ConfigError) as exc:
+        print(f"hand_ukf tracker: {exc}", file=sys.stderr)
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if code:
+        sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

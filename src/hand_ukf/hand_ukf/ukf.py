@@ -1,0 +1,194 @@
+"""Unscented Kalman Filter core (thesis Appendix D, Eq. D.1-D.14), vectorized over sigma points.
+
+* The process and measurement functions are injected.  ``hx`` maps all sigma points at once, (N, n) -> (N, m); the
+  generic sigma-point ``predict`` takes ``fx`` likewise, and ``predict_linear`` propagates exactly ``x = F x``,
+  ``P = F P F^T + Q`` for a linear model (the constant-acceleration model is linear, so no sigma point is needed).
+* ``residual_x`` / ``residual_z`` and ``x_mean_fn`` / ``z_mean_fn`` follow filterpy's signatures but are called once on
+  whole arrays (they must broadcast), which lets angle components be wrapped and averaged on the circle.
+* ``constrain`` is applied to every sigma point and to the estimate (the tracker clips joint limits and wraps angles
+  there: the "clipped sigma points" constrained UKF of Kandepu, Foss & Imsland 2008).
+* Numerics: after every step P is symmetrized, gets ``jitter * I`` and is checked by a Cholesky factorization.  With
+  ``repair`` a failed factorization floors the eigenvalues (of P, or of an indefinite innovation covariance S) and is
+  counted in ``repairs``; without it, or when the repair fails too, or on a non-finite state, :class:`NumericalError`
+  is raised, which the tracker answers by re-initializing and reporting a reset.
+* With a diagonal R and more measurements than sigma points, the update uses the Woodbury identity: with
+  D = (Y - y)^T (m x N), C = diag(Wc), G = D^T R^-1 D, M = (I + C G)^-1 C = (C^-1 + G)^-1 (N x N):
+  K = X M D^T R^-1, K S K^T = X C G M X^T and the NIS is nu^T R^-1 nu - b^T M b with b = D^T R^-1 nu, so only an
+  N x N system is solved instead of the m x m innovation covariance, and the gain is applied as X (M b) without
+  forming the n x m matrix K.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import NumericalError, ObservationError
+from .sigma import MerweSigmaPoints
+
+F64 = NDArray[np.float64]
+Residual = Callable[[F64, F64], F64]
+MeanFn = Callable[[F64, F64], F64]
+
+
+def _subtract(a: F64, b: F64) -> F64:
+    return np.subtract(a, b)
+
+
+def _mean(sigmas: F64, wm: F64) -> F64:
+    return wm @ sigmas
+
+
+@dataclass
+class UpdateResult:
+    """What one measurement update did: innovation size, its normalized squared Mahalanobis norm, the gain path."""
+
+    nis: float
+    m: int
+    woodbury: bool
+    z_pred: F64
+
+
+class UKF:
+    """A UKF over an ``n``-dimensional state with sigma points ``points``."""
+
+    def __init__(self, points: MerweSigmaPoints, residual_x: Residual | None = None, x_mean_fn: MeanFn | None = None,
+                 residual_z: Residual | None = None, z_mean_fn: MeanFn | None = None,
+                 constrain: Callable[[F64], F64] | None = None, jitter: float = 0.0, repair: bool = False) -> None:
+        self.points = points
+        self.n = points.n
+        self.residual_x = residual_x or _subtract
+        self.x_mean_fn = x_mean_fn or _mean
+        self.residual_z = residual_z or _subtract
+        self.z_mean_fn = z_mean_fn or _mean
+        self.constrain = constrain
+        self.jitter = float(jitter)
+        self.repair = bool(repair)
+        self.repairs = 0
+        self.x = np.zeros(self.n)
+        self.P = np.eye(self.n)
+
+    # ------------------------------------------------------------------ state
+    def reset(self, x: ArrayLike, P: ArrayLike) -> None:
+        """Set the estimate (validated: finite, shapes, P symmetric PD)."""
+        x = np.array(x, dtype=float).reshape(-1)
+        P = np.array(P, dtype=float)
+        if x.shape != (self.n,) or P.shape != (self.n, self.n):
+            raise NumericalError(f"reset needs x ({self.n},) and P ({self.n}, {self.n}), got {x.shape}, {P.shape}")
+        self.x = self._constrained(x[None])[0]
+        self.P = P
+        self._check()
+
+    def _constrained(self, s: F64) -> F64:
+        return s if self.constrain is None else self.constrain(s)
+
+    def _check(self) -> None:
+        self.P = 0.5 * (self.P + self.P.T)
+        if self.jitter:
+            self.P[np.diag_indices(self.n)] += self.jitter
+        if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))):
+            raise NumericalError("state or covariance became non-finite")
+        try:
+            np.linalg.cholesky(self.P)
+        except np.linalg.LinAlgError as exc:
+            w, v = np.linalg.eigh(self.P)
+            if not self.repair:
+                raise NumericalError(f"covariance lost positive definiteness (Cholesky failed; min eigenvalue "
+                                     f"{float(w[0]):.3g})") from exc
+            floor = 1e-9 * max(float(w[-1]), 1e-12)
+            self.P = (v * np.maximum(w, floor)) @ v.T
+            self.P = 0.5 * (self.P + self.P.T)
+            self.repairs += 1
+            try:
+                np.linalg.cholesky(self.P)
+            except np.linalg.LinAlgError as exc2:
+                raise NumericalError(f"covariance could not be repaired (eigenvalues {float(w[0]):.3g} .. "
+                                     f"{float(w[-1]):.3g})") from exc2
+
+    def sigma_points(self) -> F64:
+        """(2n+1, n) sigma points of the current estimate, constrained."""
+        return self._constrained(self.points.sigma_points(self.x, self.P))
+
+    # ------------------------------------------------------------------ predict
+    def predict_linear(self, F: F64, Q: F64) -> None:
+        """Exact prediction through a linear model: x = F x, P = F P F^T + Q."""
+        self.x = self._constrained((F @ self.x)[None])[0]
+        self.P = F @ self.P @ F.T + Q
+        self._check()
+
+    def predict(self, fx: Callable[[F64, float], F64], dt: float, Q: F64) -> None:
+        """Sigma-point prediction through a (vectorized) nonlinear ``fx(sigmas, dt)``.
+
+        As in filterpy, the update then draws fresh sigma points from the predicted (x, P).
+        """
+        sig_f = fx(self.sigma_points(), dt)
+        x = self.x_mean_fn(sig_f, self.points.Wm)
+        d = self.residual_x(sig_f, x)
+        self.x = x
+        self.P = (d.T * self.points.Wc) @ d + Q
+        self._check()
+
+    # ------------------------------------------------------------------ update
+    def update(self, z: ArrayLike, R: ArrayLike, hx: Callable[[F64], F64], woodbury: bool | None = None
+               ) -> UpdateResult:
+        """Measurement update with ``z`` (m,), noise ``R`` ((m,) diagonal variances or (m, m)) and ``hx``."""
+        z = np.asarray(z, dtype=float).reshape(-1)
+        R = np.asarray(R, dtype=float)
+        m = z.size
+        if R.shape not in ((m,), (m, m)):
+            raise ObservationError(f"R must be ({m},) or ({m}, {m}) for {m} measurements, got {R.shape}")
+        sig = self.sigma_points()
+        ys = np.asarray(hx(sig), dtype=float)
+        if ys.shape != (sig.shape[0], m):
+            raise ObservationError(f"hx returned {ys.shape}, expected ({sig.shape[0]}, {m})")
+        wm, wc = self.points.Wm, self.points.Wc
+        zp = self.z_mean_fn(ys, wm)
+        dz = self.residual_z(ys, zp)                       # (N, m)
+        dx = self.residual_x(sig, self.x)                  # (N, n)
+        nu = self.residual_z(z, zp)
+        diag = R.ndim == 1
+        use_w = (diag and m > sig.shape[0]) if woodbury is None else (woodbury and diag)
+        dx_gain = None
+        if use_w:
+            rinv = 1.0 / R
+            dr = dz * rinv                                 # rows: D^T R^-1 (N, m)
+            G = dr @ dz.T                                  # (N, N)
+            Cg = wc[:, None] * G
+            try:
+                M = np.linalg.solve(np.eye(sig.shape[0]) + Cg, np.diag(wc))
+            except np.linalg.LinAlgError:
+                M = None
+            if M is not None and np.all(np.isfinite(M)):
+                M = 0.5 * (M + M.T)
+                b = dr @ nu                                # D^T R^-1 nu (N,)
+                Mb = M @ b
+                dx_gain = dx.T @ Mb                        # K nu without forming the n x m gain
+                P_new = self.P - dx.T @ ((Cg @ M) @ dx)
+                nis = float(nu @ (rinv * nu) - b @ Mb)
+            else:
+                use_w = False                              # singular N x N system: take the dense path
+        if dx_gain is None:
+            S = (dz.T * wc) @ dz + (np.diag(R) if diag else R)
+            Pxz = (dx.T * wc) @ dz
+            try:
+                cf = np.linalg.cholesky(S)
+            except np.linalg.LinAlgError as exc:
+                if not self.repair:
+                    raise NumericalError("innovation covariance is not positive definite") from exc
+                w, v = np.linalg.eigh(S)
+                S = (v * np.maximum(w, float(np.min(R if diag else np.diag(R))))) @ v.T
+                S = 0.5 * (S + S.T)
+                self.repairs += 1
+                cf = np.linalg.cholesky(S)
+            K = np.linalg.solve(cf.T, np.linalg.solve(cf, Pxz.T)).T
+            P_new = self.P - K @ S @ K.T
+            w = np.linalg.solve(cf, nu)
+            nis = float(w @ w)
+            dx_gain = K @ nu
+        self.P = P_new
+        self.x = self._constrained((self.x + dx_gain)[None])[0]
+        self._check()
+        return UpdateResult(nis=nis, m=m, woodbury=use_w, z_pred=zp)

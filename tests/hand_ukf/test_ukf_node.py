@@ -1,0 +1,141 @@
+"""The tracker node through real topics: fed by a bag of voxel clouds (written here from the simulator's voxelizer)
+with the profile on the latched user-model topic; bad clouds; a missing profile fails at start."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState, PointCloud2, PointField
+from std_msgs.msg import Bool, String
+from visualization_msgs.msg import MarkerArray
+
+from hand_msgs_py import contract
+from hand_msgs_py.bagio import BagReader, BagWriter
+from hand_msgs_py.convert import ns_to_stamp, stamp_to_ns, voxels_to_pointcloud2
+from hand_msgs_py.profile import builtin_profile, profile_to_yaml
+from hand_msgs_py.skeleton import JOINT_NAMES
+
+from hand_ukf.errors import ProfileSourceError
+from hand_ukf.node import TRACKING_OK_TOPIC, TrackerNode
+from rosutil import spin_until, wait_matched
+
+hand_sim = pytest.importorskip("hand_sim")
+from hand_sim.motions import motion_by_name  # noqa: E402
+from hand_sim.primitives import voxelize  # noqa: E402
+
+pytestmark = pytest.mark.node
+PROFILE = builtin_profile("user1")
+N_FRAMES = 6
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    """A short bag: the profile (latched) and N_FRAMES voxel clouds of motion A."""
+    path = tmp_path_factory.mktemp("ukf") / "voxels_bag"
+    m = motion_by_name("a", fps=30.0)
+    with BagWriter(path) as w:
+        w.write(contract.USER_MODEL_TOPIC, String(data=profile_to_yaml(PROFILE)), 1, latched=True)
+        for i in range(N_FRAMES):
+            t = int(1e9 + m.t[i] * 1e9)
+            cloud = voxels_to_pointcloud2(voxelize(PROFILE, m.q[i], m.wrist[i], 0.002), 0.002,
+                                          contract.WORLD_FRAME, t)
+            w.write(contract.VOXELS_TOPIC, cloud, t)
+    return path
+
+
+def test_ukf_node_from_bag(rclpy_context, bag) -> None:
+    ctx = rclpy_context
+    ex = SingleThreadedExecutor(context=ctx)
+    node = TrackerNode(context=ctx, parameter_overrides=[Parameter("alpha", value=0.1),
+                                                         Parameter("profile_timeout", value=10.0)])
+    player = __import__("rclpy").create_node("ukf_test_player", context=ctx)
+    ex.add_node(node)
+    ex.add_node(player)
+    got: dict[str, list] = {"js": [], "pose": [], "markers": [], "ok": [], "diag": []}
+    subs = [player.create_subscription(JointState, contract.JOINT_STATES_TOPIC, got["js"].append, 10),
+            player.create_subscription(PoseStamped, contract.WRIST_POSE_TOPIC, got["pose"].append, 10),
+            player.create_subscription(MarkerArray, contract.MARKERS_TOPIC, got["markers"].append, 10),
+            player.create_subscription(Bool, TRACKING_OK_TOPIC, got["ok"].append, 10),
+            player.create_subscription(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, got["diag"].append, 10)]
+    pubs = {contract.USER_MODEL_TOPIC: player.create_publisher(String, contract.USER_MODEL_TOPIC,
+                                                               contract.latched_qos()),
+            contract.VOXELS_TOPIC: player.create_publisher(PointCloud2, contract.VOXELS_TOPIC,
+                                                           contract.reliable_qos())}
+    try:
+        for p in pubs.values():
+            wait_matched(ex, p)
+        for s in subs:
+            wait_matched(ex, s)
+        stamps = []
+        with BagReader(bag) as reader:
+            for topic, _, _, msg in reader.messages():
+                pubs[topic].publish(msg)
+                if topic == contract.USER_MODEL_TOPIC:
+                    node.wait_for_profile(ex)
+                else:
+                    stamps.append(stamp_to_ns(msg.header.stamp))
+                    n = len(stamps)
+                    assert spin_until(ex, lambda: len(got["js"]) >= n, timeout=20.0)
+        # a cloud without the size field is counted, the node keeps running
+        bad = PointCloud2()
+        bad.header.stamp = ns_to_stamp(stamps[-1] + 33_000_000)
+        bad.fields = [PointField(name="x", offset=0, datatype=PointField.FLOAT32, count=1)]
+        pubs[contract.VOXELS_TOPIC].publish(bad)
+        assert spin_until(ex, lambda: any(kv.key == "bad_inputs_dropped" and kv.value == "1"
+                                          for d in got["diag"] for kv in d.status[0].values), timeout=10.0)
+        # a duplicate stamp is ignored and counted
+        with BagReader(bag) as reader:
+            last = list(reader.messages([contract.VOXELS_TOPIC]))[-1][3]
+        pubs[contract.VOXELS_TOPIC].publish(last)
+        assert spin_until(ex, lambda: any(kv.key == "stale_stamps_dropped" and kv.value == "1"
+                                          for d in got["diag"] for kv in d.status[0].values), timeout=10.0)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        player.destroy_node()
+    assert len(got["js"]) == N_FRAMES
+    js = got["js"][-1]
+    assert list(js.name) == list(JOINT_NAMES) and len(js.velocity) == 29
+    assert [stamp_to_ns(j.header.stamp) for j in got["js"]] == stamps
+    assert np.all(np.isfinite(js.position)) and np.all(np.isfinite(js.velocity))
+    m = motion_by_name("a", fps=30.0)
+    assert np.rad2deg(np.abs(np.asarray(js.position) - m.q[N_FRAMES - 1]).mean()) < 5.0
+    pose = got["pose"][-1]
+    assert pose.header.frame_id == contract.WORLD_FRAME
+    p = np.array([pose.pose.position.x, pose.pose.position.y, pose.pose.position.z])
+    assert np.linalg.norm(p - m.wrist[N_FRAMES - 1, :3]) < 0.015
+    mk = got["markers"][-1].markers
+    assert len(mk) == 2 and len(mk[0].points) % 2 == 0 and len(mk[1].points) == 25
+    assert got["ok"][-1].data is True
+    keys = {kv.key for kv in got["diag"][-1].status[0].values}
+    assert {"update_ms", "nis", "trace_P", "resets", "points_dropped", "stale_stamps_dropped"} <= keys
+
+
+def test_ukf_node_missing_profile_fails_at_start(rclpy_context) -> None:
+    node = TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("profile_timeout", value=0.3)])
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(node)
+    try:
+        with pytest.raises(ProfileSourceError, match=r"parameter 'profile'.*/hand/user_model"):
+            node.wait_for_profile(ex)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+
+
+def test_ukf_node_bad_profile_parameter_and_ranges(rclpy_context) -> None:
+    with pytest.raises(ProfileSourceError, match="no_such_profile.yaml"):
+        TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("profile", value="/no_such_profile.yaml")])
+    from hand_ukf.errors import ConfigError
+    with pytest.raises(ConfigError, match="alpha"):
+        TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("alpha", value=2.0)])
+    node = TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("profile", value="child"),
+                                                                   Parameter("dof_set", value="thesis")])
+    try:
+        assert node.tracker is not None and node.tracker.layout.n == 45
+    finally:
+        node.destroy_node()

@@ -1,0 +1,121 @@
+"""State layout, DOF sets, joint limits on sigma points and estimate, and parameter validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hand_msgs_py.profile import builtin_profile
+from hand_msgs_py.skeleton import JOINT_INDEX, JOINT_NAMES
+
+from hand_ukf.config import PARAMETER_DOCS, TrackerConfig
+from hand_ukf.errors import ConfigError, DofSetError
+from hand_ukf.sigma import MerweSigmaPoints
+from hand_ukf.state import StateLayout
+from hand_ukf.ukf import UKF
+
+PROFILE = builtin_profile("user1")
+
+
+@pytest.mark.parametrize("spec,n", [("default", 66), ("thesis", 45), ("full", 93)])
+def test_ukf_dof_sets(spec: str, n: int) -> None:
+    lay = StateLayout.from_profile(spec, PROFILE)
+    assert lay.n == n
+    q, w = lay.to_pose(np.zeros(n), base_wrist=[0.1, 0.2, 0.3, 0.0, 0.0, 0.0])
+    assert q.shape == (29,) and w.shape == (6,)
+    if spec == "thesis":
+        assert np.allclose(w[:3], [0.1, 0.2, 0.3])  # position held at its base value
+
+
+def test_ukf_custom_dof_set_and_refusals() -> None:
+    lay = StateLayout.from_profile(["wrist_yaw", "index_pip"], PROFILE)
+    assert lay.names == ("wrist_yaw", "index_pip")
+    with pytest.raises(DofSetError, match="index_dip"):
+        StateLayout.from_profile(["index_dip"], PROFILE)
+    with pytest.raises(DofSetError, match="unknown DOF set"):
+        StateLayout.from_profile("everything", PROFILE)
+
+
+def test_ukf_dip_coupling_and_velocities() -> None:
+    lay = StateLayout.from_profile("default", PROFILE)
+    x = np.zeros(lay.n)
+    k = lay.names.index("middle_pip")
+    x[k] = 0.9
+    x[lay.k + k] = 0.3
+    q, _ = lay.to_pose(x)
+    dq, _ = lay.velocities(x)
+    assert q[JOINT_INDEX["middle_dip"]] == pytest.approx(0.6)
+    assert dq[JOINT_INDEX["middle_dip"]] == pytest.approx(0.2)
+    assert dq[JOINT_INDEX["middle_pip"]] == pytest.approx(0.3)
+
+
+def test_ukf_joint_limits_clip_sigma_points_and_estimate() -> None:
+    lay = StateLayout.from_profile("default", PROFILE)
+    lo, hi = lay.lower, lay.upper
+    ukf = UKF(MerweSigmaPoints(lay.n, 0.5), residual_x=lay.residual, x_mean_fn=lay.mean, constrain=lay.constrain)
+    x = np.zeros(lay.n)
+    j = lay.names.index("index_pip")
+    x[j] = hi[j - len(lay.globals_)] - 0.01       # just below 110 deg
+    x[lay.k + j] = 5.0                            # flexing fast
+    ukf.reset(x, np.eye(lay.n) * 0.05)
+    sig = ukf.sigma_points()
+    pos = sig[:, len(lay.globals_):lay.k]
+    assert np.all(pos >= lo - 1e-12) and np.all(pos <= hi + 1e-12)
+    assert np.any(np.isclose(pos[:, j - len(lay.globals_)], hi[j - len(lay.globals_)]))
+    F = np.eye(lay.n)
+    F[j, lay.k + j] = 0.1
+    ukf.predict_linear(F, np.eye(lay.n) * 1e-4)
+    assert ukf.x[j] == pytest.approx(hi[j - len(lay.globals_)])   # clipped at the bound
+    assert ukf.x[lay.k + j] == pytest.approx(5.0)                  # velocity left free
+
+
+def test_ukf_config_defaults_documented_and_ranges_refused() -> None:
+    cfg = TrackerConfig()
+    assert set(PARAMETER_DOCS) == set(cfg.to_dict())
+    for name, bad in [("alpha", 0.0), ("alpha", 1.5), ("frequency", -1.0), ("sensor_timeout", float("nan")),
+                      ("q_joints", (1.0, -1.0, 1.0)), ("p0_rotation", (0.0, 1.0, 1.0)), ("model_samples", 5),
+                      ("observation", "magic"), ("dof_set", "nope"), ("nis_window", 0), ("sigma_model", 0.0),
+                      ("grid_cell", 0.5), ("kappa", -100.0), ("voxel_samples", 2.5), ("alpha", True)]:
+        with pytest.raises(ConfigError, match=name):
+            TrackerConfig(**{name: bad})
+    with pytest.raises(ConfigError, match="unknown parameter"):
+        TrackerConfig.from_dict({"alhpa": 0.1})
+    assert TrackerConfig.from_dict({"dof_set": ["wrist_yaw", "index_pip"]}).dof_set == ("wrist_yaw", "index_pip")
+    assert len(JOINT_NAMES) == 29
+
+
+def test_ukf_rationed_samples_cover_every_link() -> None:
+    """Ours: every link gets at least min_per_link fixed samples (capsules or a calibrated surface); the thesis's
+    random sample bunches on the palm and starves small links."""
+    from hand_msgs_py.profile import SurfaceModel
+    from hand_msgs_py.skeleton import LINK_NAMES
+
+    from hand_ukf.observation import ObservationParams, VoxelObservation, capsule_model, thesis_samples
+
+    lay = StateLayout.from_profile("default", PROFILE)
+    ours = VoxelObservation(PROFILE, lay, ObservationParams(min_per_link=10))
+    counts = np.bincount(ours.s_link, minlength=len(LINK_NAMES))
+    assert counts.min() >= 10
+    again = VoxelObservation(PROFILE, lay, ObservationParams(min_per_link=10))
+    assert np.array_equal(again.s_local, ours.s_local)                      # fixed locations
+    ids, _ = thesis_samples(capsule_model(PROFILE), 400)
+    th = np.bincount(ids, minlength=len(LINK_NAMES))
+    assert th[0] > 0.3 * 400 and th.min() < 10                               # palm-heavy, small links starved
+    prof = PROFILE.copy()
+    rng = np.random.default_rng(0)
+    link = np.repeat(np.arange(len(LINK_NAMES)), [5000] + [200] * (len(LINK_NAMES) - 1))
+    prof.surface = SurfaceModel(rng.normal(0, 0.01, (len(link), 3)), link, 0.002)
+    surf = VoxelObservation(prof, lay, ObservationParams(min_per_link=8, surface="profile"))
+    sc = np.bincount(surf.s_link, minlength=len(LINK_NAMES))
+    assert sc.min() >= 8 and sc[0] < 0.5 * len(surf.s_link)
+
+
+def test_ukf_params_file_matches_defaults(repo_root) -> None:
+    """config/tracker.yaml lists every parameter with the config's default (it cannot drift)."""
+    import yaml
+
+    params = yaml.safe_load((repo_root / "src/hand_ukf/config/tracker.yaml").read_text())
+    params = params["hand_ukf_tracker"]["ros__parameters"]
+    for name, value in TrackerConfig().to_dict().items():
+        got = params[name]
+        assert (tuple(got) if isinstance(got, list) else got) == value, name
