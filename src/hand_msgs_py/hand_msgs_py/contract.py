@@ -20,6 +20,7 @@ USER_MODEL_TOPIC = "/hand/user_model"
 JOINT_STATES_TOPIC = "/hand/joint_states"
 WRIST_POSE_TOPIC = "/hand/wrist_pose"
 MARKERS_TOPIC = "/hand/markers"
+TRACKING_OK_TOPIC = "/hand/tracking_ok"
 ROBOT_COMMANDS_TOPIC = "/robot_hand/joint_commands"
 ROBOT_STATE_TOPIC = "/robot_hand/joint_states"
 GT_JOINT_STATES_TOPIC = "/hand/ground_truth/joint_states"
@@ -41,6 +42,7 @@ STRING_MSGTYPE = "std_msgs/msg/String"
 MARKER_ARRAY_MSGTYPE = "visualization_msgs/msg/MarkerArray"
 DIAGNOSTIC_ARRAY_MSGTYPE = "diagnostic_msgs/msg/DiagnosticArray"
 TF_MSGTYPE = "tf2_msgs/msg/TFMessage"
+BOOL_MSGTYPE = "std_msgs/msg/Bool"
 
 _CAMERA_RE = re.compile(r"^cam(0|[1-9][0-9]*)(?:_optical)?$")
 
@@ -155,6 +157,7 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(JOINT_STATES_TOPIC, JOINT_STATE_MSGTYPE, "reliable", "", "output"),
     TopicSpec(WRIST_POSE_TOPIC, POSE_STAMPED_MSGTYPE, "reliable", WORLD_FRAME, "output"),
     TopicSpec(MARKERS_TOPIC, MARKER_ARRAY_MSGTYPE, "reliable", WORLD_FRAME, "output"),
+    TopicSpec(TRACKING_OK_TOPIC, BOOL_MSGTYPE, "reliable", "", "output"),
     TopicSpec(ROBOT_COMMANDS_TOPIC, JOINT_STATE_MSGTYPE, "reliable", "", "output"),
     TopicSpec(ROBOT_STATE_TOPIC, JOINT_STATE_MSGTYPE, "reliable", "", "input"),
     TopicSpec(DIAGNOSTICS_TOPIC, DIAGNOSTIC_ARRAY_MSGTYPE, "reliable", "", "output"),

@@ -22,7 +22,7 @@ from std_msgs.msg import Bool, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, ROBOT_COMMANDS_TOPIC, ROBOT_STATE_TOPIC,
-                                   USER_MODEL_TOPIC, latched_qos, reliable_qos)
+                                   TRACKING_OK_TOPIC, USER_MODEL_TOPIC, latched_qos, reliable_qos)
 from hand_msgs_py.convert import stamp_to_ns
 from hand_msgs_py.errors import HandMsgsError
 from hand_msgs_py.profile import load_profile, profile_from_yaml
@@ -31,7 +31,6 @@ from .config import load_config
 from .errors import RetargetError
 from .retarget import Retargeter
 
-TRACKING_OK_TOPIC = "/hand/tracking_ok"
 TRAJECTORY_TOPIC = "/robot_hand/joint_trajectory"
 
 

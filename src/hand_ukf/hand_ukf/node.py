@@ -37,7 +37,7 @@ from .config import TrackerConfig
 from .errors import ConfigError, HandUkfError, ProfileSourceError
 from .tracker import Estimate, Tracker
 
-TRACKING_OK_TOPIC = "/hand/tracking_ok"
+TRACKING_OK_TOPIC = contract.TRACKING_OK_TOPIC
 BONES: tuple[tuple[int, int], ...] = tuple(
     [(KEYPOINT_INDEX["wrist"], KEYPOINT_INDEX[f"{d}_cmc"]) for d in FINGERS + (THUMB,)]
     + [(KEYPOINT_INDEX[f"{f}_{a}"], KEYPOINT_INDEX[f"{f}_{b}"]) for f in FINGERS
@@ -84,7 +84,7 @@ class TrackerNode(Node):
         self.tracker: Tracker | None = None
         self.profile_source = ""
         self.conversion_errors = 0
-        self._last_input_wall = time.monotonic()
+        self._last_input_ns = self.get_clock().now().nanoseconds
         self._timed_out = False
         self._last_status = "waiting for voxels"
 
@@ -140,7 +140,7 @@ class TrackerNode(Node):
 
     # ------------------------------------------------------------------ input
     def _on_voxels(self, msg: PointCloud2) -> None:
-        self._last_input_wall = time.monotonic()
+        self._last_input_ns = self.get_clock().now().nanoseconds
         self._timed_out = False
         if self.tracker is None:
             self._last_status = "voxels received before any profile"
@@ -169,7 +169,7 @@ class TrackerNode(Node):
     def _watchdog(self) -> None:
         if self.tracker is None or self._timed_out:
             return
-        if time.monotonic() - self._last_input_wall > self.config.sensor_timeout:
+        if (self.get_clock().now().nanoseconds - self._last_input_ns) * 1e-9 > self.config.sensor_timeout:
             self._timed_out = True
             self._last_status = f"no voxels for more than sensor_timeout = {self.config.sensor_timeout} s"
             self.pub_ok.publish(Bool(data=False))
@@ -182,9 +182,9 @@ class TrackerNode(Node):
             return
         stamp = ns_to_stamp(est.stamp_ns)
         js = vector_to_joint_state(JOINT_NAMES, est.q, est.dq, stamp=stamp)
+        self.pub_ok.publish(Bool(data=bool(est.ok)))
         self.pub_js.publish(js)
         self.pub_pose.publish(matrix_to_pose_stamped(pose6_to_matrix(est.wrist), self.frame_id, stamp))
-        self.pub_ok.publish(Bool(data=bool(est.ok)))
         if self.publish_markers:
             self.pub_markers.publish(self._markers(est, stamp))
 
