@@ -1,0 +1,82 @@
+"""Link-length recovery on the simulator's true volumes: accuracy, noise and the start lengths."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hand_calib.calibrate import calibrate_frames
+from hand_calib.config import CalibConfig
+from hand_msgs_py.kinematics import HandKinematics
+from hand_msgs_py.skeleton import FINGERS
+
+from calib_synth import H, make_synth
+
+
+def _errors_mm(profile, truth) -> np.ndarray:
+    return np.array([[1000.0 * (profile.links[f][s] - truth.links[f][s]) for s in range(4)] for f in FINGERS])
+
+
+def test_calib_recovers_lengths_with_noise() -> None:
+    s = make_synth("user2", noise=0.02, seed=3)
+    res = calibrate_frames(s.frames, H, "user2_test")
+    e = _errors_mm(res.profile, s.profile)
+    assert np.abs(e[:, 1:]).mean() < 1.5, e
+    assert np.abs(e[:, 1:]).max() < 4.0, e
+    assert np.abs(e[:, 0]).mean() < 4.0, e
+    assert res.profile.fit["overlap_mean"] > 0.9
+    # The fitted MCP/PIP/DIP land where the true ones are (the wrist frame is estimated too).
+    kp_true = HandKinematics(s.profile).keypoints(s.motion.q[0], s.motion.wrist[0])[0]
+    kp_est = HandKinematics(res.profile).keypoints(res.q_open, res.wrist)[0]
+    finger_kp = [i for i in range(1, 21)]
+    assert np.abs(kp_true[finger_kp] - kp_est[finger_kp]).max() < 0.006
+
+
+def test_calib_phases_are_detected(synth_user2, calib_user2) -> None:
+    res = calib_user2
+    mv = res.tracker.moving_frames()
+    t = synth_user2.motion.t
+    for d in ("index", "middle", "ring", "pinky", "thumb"):
+        lo, hi = synth_user2.motion.segment(d)
+        times = t[mv[d]]
+        assert len(times) >= 4
+        assert np.all((times >= lo - 1e-9) & (times <= hi + 1e-9)), (d, times, lo, hi)
+    assert res.tracker.hold_frames >= 6  # 1 s hold at 6 fps: 7 frames
+
+
+@pytest.mark.parametrize("scale", [0.8, 1.2])
+def test_calib_converges_from_perturbed_start(synth_user2, scale: float) -> None:
+    res = calibrate_frames(synth_user2.frames, H, "perturbed", scale_lengths=scale)
+    e = _errors_mm(res.profile, synth_user2.profile)
+    assert np.abs(e[:, 1:]).mean() < 1.5, e
+    assert np.abs(e[:, 1:]).max() < 4.0, e
+
+
+def test_calib_surface_moves_with_links(calib_user2) -> None:
+    res = calib_user2
+    surf = res.profile.surface
+    assert surf is not None and len(surf.points) > 1000
+    kin = HandKinematics(res.profile)
+    # At the open pose the stored surface reproduces the open hull's voxels (on a true volume the motion refutes
+    # almost none of them: only a few at the joints may be carved away).
+    back = kin.fk(res.q_open[None], res.wrist[None]).points_on_links(surf.link, surf.points)[0]
+    open_keys = {tuple(k) for k in np.floor(res.hand.open_points / H).astype(int).tolist()}
+    back_keys = {tuple(k) for k in np.floor(back / H + 1e-6).astype(int).tolist()}
+    assert back_keys <= open_keys
+    assert len(back_keys) >= 0.97 * len(open_keys)
+    assert res.profile.fit["phantom_voxels_removed"] == len(open_keys) - len(back_keys)
+    # Every finger phalanx and the palm own voxels.
+    counts = np.bincount(surf.link, minlength=20)
+    assert counts[0] > 0 and np.all(counts[[2, 3, 4, 6, 7, 8, 10, 11, 12, 14, 15, 16]] > 20)
+    # Provenance and scores are filled in.
+    assert res.profile.provenance["software_version"] and res.profile.fit["fingers"]["index"]["frames_used"] >= 4
+
+
+def test_calib_config_rejects_bad_values() -> None:
+    import pytest as _pytest
+
+    from hand_calib.errors import CalibConfigError
+    for bad in ({"min_frames": 1}, {"open_iou": 1.5}, {"model": "brute"}, {"workspace_size": (0.1, -1, 0.1)},
+                {"nonsense": 1}):
+        with _pytest.raises(CalibConfigError):
+            CalibConfig.from_mapping(bad)
