@@ -15,9 +15,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
-from geometry_msgs.msg import TransformStamped
-from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import Image
 from tqdm import tqdm
 
 from hand_msgs_py.bagio import BagReader
@@ -70,7 +68,7 @@ def load_frames(bag: str | Path, rate_hz: float = 15.0, carver_params: dict[str,
 
 def _carve_bag(reader: BagReader, bag: Path, rate_hz: float, params: dict[str, Any], progress: bool,
                t0: float) -> tuple[list[F32], float, list[int], dict[str, Any]]:
-    from hand_carver.cli import camera_topics
+    from hand_carver.cli import camera_topics, route_camera_message
     from hand_carver.config import CarverConfig
     from hand_carver.core import CarverCore, SetResult
     from hand_carver.errors import CarverError, FrameError
@@ -120,15 +118,7 @@ def _carve_bag(reader: BagReader, bag: Path, rate_hz: float, params: dict[str, A
         clock["t"] = t_ns * 1e-9
         kind, i = route[topic]
         try:
-            if kind == "camera_info":
-                core.set_camera_info(i, deserialize_message(data, CameraInfo))
-                handle(core.retry(clock["t"]))
-            elif kind == "pose":
-                core.set_pose(i, deserialize_message(data, TransformStamped))
-                handle(core.retry(clock["t"]))
-            elif kind == "image_raw":
-                msg = deserialize_message(data, Image)
-                sync.add(i, stamp_to_ns(msg.header.stamp), msg)
+            route_camera_message(core, sync, kind, i, data, clock["t"], handle)
         except FrameError as exc:
             drops[exc.reason] = drops.get(exc.reason, 0) + 1
     sync.flush()

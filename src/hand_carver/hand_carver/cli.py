@@ -13,7 +13,7 @@ import json
 import re
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import yaml
 from rclpy.serialization import deserialize_message
@@ -109,18 +109,11 @@ def carve_bag(in_bag: str | Path, out_bag: str | Path, params: dict[str, Any] | 
                 kind, i = route.get(topic, ("", -1))
                 if kind != "image_raw" or keep_images:
                     writer.write_raw(topic, msgtype, data, t_ns, latched=topic in latched)
+                if kind == "image_raw":
+                    core.frames_in += 1
+                    pending_log_ns["t"] = t_ns
                 try:
-                    if kind == "camera_info":
-                        core.set_camera_info(i, deserialize_message(data, CameraInfo))
-                        handle(core.retry(clock["t"]))
-                    elif kind == "pose":
-                        core.set_pose(i, deserialize_message(data, TransformStamped))
-                        handle(core.retry(clock["t"]))
-                    elif kind == "image_raw":
-                        msg = deserialize_message(data, Image)
-                        core.frames_in += 1
-                        pending_log_ns["t"] = t_ns
-                        sync.add(i, stamp_to_ns(msg.header.stamp), msg)
+                    route_camera_message(core, sync, kind, i, data, clock["t"], handle)
                 except FrameError as exc:
                     core.drops[exc.reason] += 1
                     if len(summary["warnings"]) < 20:
@@ -132,6 +125,21 @@ def carve_bag(in_bag: str | Path, out_bag: str | Path, params: dict[str, Any] | 
     summary["dropped"] = {k: v for k, v in core.drops.items() if v}
     summary["sync"] = {k: v for k, v in sync.counts.items() if v}
     return summary
+
+
+def route_camera_message(core: CarverCore, sync: StampSynchronizer, kind: str, index: int, data: bytes, t_s: float,
+                         handle: Callable[[list[tuple[int, SetResult | FrameError]]], None]) -> None:
+    """Feed one raw bag message of camera ``index`` to the carver: calibration updates retry held sets, images go
+    to the synchronizer (the carver node's path); raises :class:`FrameError` on bad calibration input."""
+    if kind == "camera_info":
+        core.set_camera_info(index, deserialize_message(data, CameraInfo))
+        handle(core.retry(t_s))
+    elif kind == "pose":
+        core.set_pose(index, deserialize_message(data, TransformStamped))
+        handle(core.retry(t_s))
+    elif kind == "image_raw":
+        msg = deserialize_message(data, Image)
+        sync.add(index, stamp_to_ns(msg.header.stamp), msg)
 
 
 def _write_voxels(writer: BagWriter, res: SetResult, log_ns: int, surface: bool, ns: str, frame: str) -> None:
