@@ -76,3 +76,11 @@ def test_compare_bad_options(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert cmp.main([str(tmp_path / "nope"), "-o", str(tmp_path)]) == 2
     assert "do not exist" in capsys.readouterr().err
     assert cmp.main([str(tmp_path), "--frames", "1"]) == 2
+
+
+def test_hand_eval_compare_front_door(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``hand-eval --compare`` is a thin call into hand_eval.compare (same options, same exit codes)."""
+    from hand_eval.cli import main
+
+    assert main(["--compare", str(tmp_path / "nope"), "-o", str(tmp_path)]) == 2
+    assert "do not exist" in capsys.readouterr().err

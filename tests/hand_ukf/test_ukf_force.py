@@ -135,3 +135,30 @@ def test_config_validation() -> None:
         ForceConfig(max_iterations=0)
     with pytest.raises(ConfigError, match="estimator"):
         make_estimator(PROFILE, None, "particle")
+
+
+@pytest.mark.node
+def test_tracker_node_selects_force_and_generic(rclpy_context, hand40: tuple[np.ndarray, np.ndarray]) -> None:
+    """``estimator: force`` and ``model: generic`` on the tracker node give a ForceTracker on the generic model,
+    which then processes a voxel cloud through the node's callback."""
+    from rclpy.parameter import Parameter
+
+    from hand_msgs_py import contract
+    from hand_msgs_py.convert import voxels_to_pointcloud2
+    from hand_ukf.node import TrackerNode
+
+    node = TrackerNode(context=rclpy_context, parameter_overrides=[
+        Parameter("estimator", value="force"), Parameter("model", value="generic"),
+        Parameter("profile", value="user1"), Parameter("force_delta_alpha", value=0.02)])
+    try:
+        assert isinstance(node.tracker, ForceTracker)
+        assert node.tracker.profile.name == "generic"
+        assert node.tracker.force_cfg.delta_alpha == 0.02
+        assert getattr(node.config, "surface", "profile") == "profile"
+        node._on_voxels(voxels_to_pointcloud2(hand40[1], 0.002, contract.WORLD_FRAME, 1_000_000_000))
+        assert node.tracker.last is not None and node.tracker.last.ok
+    finally:
+        node.destroy_node()
+    with pytest.raises(ConfigError, match="estimator"):
+        TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("estimator", value="kalman"),
+                                                                Parameter("profile", value="user1")])

@@ -397,10 +397,11 @@ class ForceTracker:
 
 
 def make_estimator(profile: HandProfile, config: TrackerConfig | None = None, estimator: str = "ukf",
-                   force: ForceConfig | None = None) -> Tracker | ForceTracker:
-    """The tracker core selected by the ``estimator`` parameter: ``ukf`` (:class:`Tracker`) or ``force``."""
+                   force: ForceConfig | None = None, rig: Any = None) -> Tracker | ForceTracker:
+    """The tracker core selected by the ``estimator`` parameter: ``ukf`` (:class:`Tracker`, given the camera
+    ``rig`` for its silhouette observation) or ``force`` (voxels only: the rig is not used)."""
     if estimator == "ukf":
-        return Tracker(profile, config)
+        return Tracker(profile, config, rig) if rig is not None else Tracker(profile, config)
     if estimator == "force":
         return ForceTracker(profile, config, force)
     raise ConfigError("estimator", f"must be one of {ESTIMATORS}, got {estimator!r}")
