@@ -6,6 +6,8 @@ hand_ukf_tracker:
     profile_timeout: 5.0     # s: fail at start without a profile after this long
     frame_id: world
     publish_markers: true
+    rig_file: ""           # rig YAML for observation: silhouette; empty = the camera_info/pose topics
+    num_cameras: 8           # cameras to collect from the topics when rig_file is empty
     frequency: 30.0
     sensor_timeout: 0.5
     max_dt: 0.5
@@ -35,6 +37,12 @@ hand_ukf_tracker:
     sigma_model: 0.004
     sigma_voxel: 0.004
     thesis_samples: 400
+    silhouette_width: 320      # observation: silhouette (needs rig_file or the camera topics)
+    silhouette_samples: 0
+    silhouette_coverage: 64
+    silhouette_cap: 6.0
+    sigma_silhouette: 1.0
+    silhouette_shrink: 0.5
     nis_window: 30
     nis_threshold: 8.0
     init_min_voxels: 200

@@ -8,7 +8,8 @@ of the ``child`` profile.
 Model: the profile hand_calib made from the calibration motion when hand_calib offers one; otherwise the TRUE
 profile, which the output then says on its first line and in the JSON (``model``).
 
-Runs: our observation at the default DOF set (timing + errors), the thesis's observation (ablation), the thesis's
+Runs: our observation at the default DOF set (timing + errors), the thesis's observation (ablation), ours plus the
+silhouette-consistency term (``observation: silhouette`` with the simulator's rig) on the same carved clips, the thesis's
 15-parameter set, ours on the TRUE hand volume (hand_sim's voxelizer: what the tracker does when the input is not an
 inflated visual hull) with the calibrated and with the true profile, and the same filter through filterpy's
 UnscentedKalmanFilter / MerweScaledSigmaPoints (per-sigma-point fx/hx, measured on the same frames in the same run).
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from hand_msgs_py.camera import Rig
 from hand_msgs_py.profile import HandProfile, builtin_profile
 from hand_msgs_py.transforms import rotation_angle_between, rpy_to_matrix
 
@@ -86,9 +88,11 @@ def true_volume(profile: HandProfile, motion: str, fps: float = 30.0, frames: in
     return Clip(f"{profile.name}/{motion}/true-volume", m.t[:n], m.q[:n], m.wrist[:n], clouds, 0.002, 0.0)
 
 
-def track(clip: Clip, profile: HandProfile, config: TrackerConfig, warmup_s: float = 1.0) -> dict[str, float]:
-    """Run the tracker over a clip; errors after ``warmup_s``."""
-    tr = Tracker(profile, config)
+def track(clip: Clip, profile: HandProfile, config: TrackerConfig, warmup_s: float = 1.0,
+          rig: Rig | None = None) -> dict[str, float]:
+    """Run the tracker over a clip (``rig``: the cameras, for ``observation: silhouette``); errors after
+    ``warmup_s``."""
+    tr = Tracker(profile, config, rig)
     idx = tr.layout.j_idx
     ms, jerr, rot, trans = [], [], [], []
     for i in range(len(clip.t)):
@@ -178,6 +182,9 @@ def main(argv: list[str] | None = None) -> None:
     rows = []
     ours = [track(c, model, cfg) for c in clips]
     thesis_obs = [track(c, model, TrackerConfig(observation="thesis")) for c in clips]
+    from hand_sim.rig import default_rig
+    rig = default_rig()
+    sil = [track(c, model, TrackerConfig(observation="silhouette"), rig=rig) for c in clips]
     thesis_dof = [track(c, model, TrackerConfig(dof_set="thesis")) for c in clips[:1]]
     noisy = [track(simulate(true1, "a", "mild", frames=args.frames), model, cfg)]
     child_p = builtin_profile("child")
@@ -190,7 +197,7 @@ def main(argv: list[str] | None = None) -> None:
     for label, runs in (("ours default", ours), ("thesis observation", thesis_obs), ("thesis 15-DOF (A)", thesis_dof),
                         ("ours, mild noise (A)", noisy), ("ours, child (A)", child),
                         ("ours, true volume", exact), ("true volume+true model", exact_true),
-                        ("same, thesis observation", exact_true_thesis)):
+                        ("same, thesis observation", exact_true_thesis), ("silhouette observation", sil)):
         s = _stats(runs)
         rows.append((label, runs[0]["n_state"], runs[0]["n_obs"], s))
     print(f"{'run':<24}{'n':>4}{'m':>5}{'ms med':>8}{'ms p95':>8}{'MAE':>7}{'p95':>7}{'rot':>7}{'tr mm':>7}"
@@ -199,9 +206,11 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{label:<24}{n:>4}{m:>5}{s['ms_med']:>8.1f}{s['ms_p95']:>8.1f}{s['mae']:>7.2f}{s['p95']:>7.2f}"
               f"{s['rot']:>7.2f}{s['trans']:>7.2f}{s['resets']:>7d}")
     print(f"per motion (ours): " + ", ".join(f"{c.name} MAE {np.mean(r['jerr']):.2f}" for c, r in zip(clips, ours)))
+    print(f"per motion (silhouette): " + ", ".join(f"{c.name} MAE {np.mean(r['jerr']):.2f}"
+                                                   for c, r in zip(clips, sil)))
     print(f"filterpy comparison ({args.filterpy_frames} frames of {clips[0].name}): ours {ms_ours:.1f} ms/frame, "
           f"filterpy {ms_ref:.1f} ms/frame; carve (hand_carver, not in the tracker time) {clips[0].carve_ms:.1f} ms")
-    s, st, sd, sn, sc, sv, sx, sxt = (r[3] for r in rows)
+    s, st, sd, sn, sc, sv, sx, sxt, ss = (r[3] for r in rows)
     out = {"update_ms_median": round(s["ms_med"], 2), "update_ms_p95": round(s["ms_p95"], 2),
            "speedup_vs_filterpy": round(ms_ref / ms_ours, 2), "n_state": rows[0][1], "n_obs": rows[0][2],
            "joint_mae_deg": round(s["mae"], 3), "joint_p95_deg": round(s["p95"], 3),
@@ -215,7 +224,11 @@ def main(argv: list[str] | None = None) -> None:
            "true_volume_true_model_joint_p95_deg": round(sx["p95"], 3),
            "true_volume_true_model_rot_mae_deg": round(sx["rot"], 3),
            "true_volume_true_model_trans_mae_mm": round(sx["trans"], 3),
-           "true_volume_true_model_joint_mae_deg_thesis_obs": round(sxt["mae"], 3), "model": model_note}
+           "true_volume_true_model_joint_mae_deg_thesis_obs": round(sxt["mae"], 3),
+           "joint_mae_deg_silhouette": round(ss["mae"], 3), "joint_p95_deg_silhouette": round(ss["p95"], 3),
+           "rot_mae_deg_silhouette": round(ss["rot"], 3), "trans_mae_mm_silhouette": round(ss["trans"], 3),
+           "resets_silhouette": ss["resets"], "update_ms_median_silhouette": round(ss["ms_med"], 2),
+           "update_ms_p95_silhouette": round(ss["ms_p95"], 2), "n_obs_silhouette": rows[-1][2], "model": model_note}
     print(json.dumps(out))
 
 

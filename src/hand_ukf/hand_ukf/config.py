@@ -14,7 +14,7 @@ from .errors import ConfigError
 from .observation import ObservationParams
 from .state import resolve_dof_set
 
-OBSERVATION_KINDS = ("ours", "thesis")
+OBSERVATION_KINDS = ("ours", "thesis", "silhouette")
 
 
 @dataclass
@@ -53,7 +53,8 @@ class TrackerConfig:
     dof_set: str | tuple[str, ...] = "default"
     """``default`` (6 + 16), ``thesis`` (roll/pitch/yaw + 12), ``full`` (6 + 25) or a list of names."""
     observation: str = "ours"
-    """``ours`` (rationed samples + voxel term) or ``thesis`` (the thesis's fixed surface sample, for ablation)."""
+    """``ours`` (rationed samples + voxel term), ``thesis`` (the thesis's fixed surface sample, for ablation) or
+    ``silhouette`` (ours + silhouette consistency in every camera; needs the camera rig)."""
     model_samples: int = 240
     """Model surface samples shared out over the links by area, [20, 5000] (the per-link floor, doubled fingertips
     and tip caps add to it: 381 samples with the defaults and the capsule model)."""
@@ -82,6 +83,20 @@ class TrackerConfig:
     """m. Measurement noise std of one voxel distance, (0, 0.1]."""
     thesis_samples: int = 400
     """Samples of the thesis observation (400 with the calibrated model, thesis Sec. 4.5.2), [20, 5000]."""
+    silhouette_width: int = 320
+    """px. Width of the downsampled silhouette images of the ``silhouette`` observation, [16, 4096]."""
+    silhouette_samples: int = 0
+    """Model samples (an even subset of the model term's) projected into every camera, [0, 5000] (0 disables
+    the model -> silhouette part)."""
+    silhouette_coverage: int = 64
+    """Silhouette pixels per camera per frame that a projected capsule must cover, [0, 1000] (0 disables)."""
+    silhouette_cap: float = 6.0
+    """px. Soft cap of the silhouette distances, [0.5, 100]."""
+    sigma_silhouette: float = 1.0
+    """px. Measurement noise std of one silhouette distance, (0, 100]."""
+    silhouette_shrink: float = 0.5
+    """Where the silhouette term's model samples sit between the capsule axis (0) and its surface (1), [0, 1]:
+    below 1 a calibrated girth that is too big does not push them outside the true silhouettes."""
     nis_window: int = 30
     """Frames in the NIS window of the divergence test, [1, 10000]."""
     nis_threshold: float = 8.0
@@ -158,6 +173,12 @@ class TrackerConfig:
         rng("sigma_model", 0.0, 0.1, lo_open=True)
         rng("sigma_voxel", 0.0, 0.1, lo_open=True)
         integer("thesis_samples", 20, 5000)
+        integer("silhouette_width", 16, 4096)
+        integer("silhouette_samples", 0, 5000)
+        integer("silhouette_coverage", 0, 1000)
+        rng("silhouette_cap", 0.5, 100.0)
+        rng("sigma_silhouette", 0.0, 100.0, lo_open=True)
+        rng("silhouette_shrink", 0.0, 1.0)
         integer("nis_window", 1, 10000)
         rng("nis_threshold", 0.0, 1e6, lo_open=True)
         integer("init_min_voxels", 10, 10_000_000)
@@ -171,7 +192,11 @@ class TrackerConfig:
                                  k_links=self.k_links, grid_cell=self.grid_cell, grid_margin=self.grid_margin,
                                  max_distance=self.max_distance, voxel_cap=self.voxel_cap,
                                  voxel_source=self.voxel_source, surface=self.surface, sigma_model=self.sigma_model,
-                                 sigma_voxel=self.sigma_voxel, thesis_samples=self.thesis_samples, seed=self.seed)
+                                 sigma_voxel=self.sigma_voxel, thesis_samples=self.thesis_samples,
+                                 silhouette_width=self.silhouette_width, silhouette_samples=self.silhouette_samples,
+                                 silhouette_coverage=self.silhouette_coverage, silhouette_cap=self.silhouette_cap,
+                                 sigma_silhouette=self.sigma_silhouette, silhouette_shrink=self.silhouette_shrink,
+                                 seed=self.seed)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "TrackerConfig":

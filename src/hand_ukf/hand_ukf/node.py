@@ -18,23 +18,26 @@ from typing import Any
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, PoseStamped, TransformStamped
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from sensor_msgs.msg import JointState, PointCloud2
+from sensor_msgs.msg import CameraInfo, JointState, PointCloud2
 from std_msgs.msg import Bool, ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from hand_msgs_py import contract
-from hand_msgs_py.convert import (matrix_to_pose_stamped, ns_to_stamp, pointcloud2_to_voxels, stamp_to_ns,
-                                  vector_to_joint_state)
-from hand_msgs_py.errors import ConversionError, ProfileError
+from hand_msgs_py.camera import Rig, load_rig
+from hand_msgs_py.convert import (camera_info_to_intrinsics, matrix_to_pose_stamped, ns_to_stamp, pointcloud2_to_voxels,
+                                  stamp_to_ns, transform_to_matrix, vector_to_joint_state)
+from hand_msgs_py.errors import ConversionError, HandMsgsError, ProfileError
 from hand_msgs_py.profile import HandProfile, load_profile, profile_from_yaml
 from hand_msgs_py.skeleton import FINGERS, JOINT_NAMES, KEYPOINT_INDEX, THUMB
 from hand_msgs_py.transforms import pose6_to_matrix
 
 from .config import TrackerConfig
 from .errors import ConfigError, HandUkfError, ProfileSourceError
+from .silhouette_obs import RigAssembler
+from .force import ESTIMATORS, ForceConfig, ForceTracker, make_estimator
 from .tracker import Estimate, Tracker
 
 TRACKING_OK_TOPIC = contract.TRACKING_OK_TOPIC
@@ -68,6 +71,12 @@ class TrackerNode(Node):
         self.declare_parameter("profile_timeout", 5.0)
         self.declare_parameter("frame_id", contract.WORLD_FRAME)
         self.declare_parameter("publish_markers", True)
+        self.declare_parameter("estimator", "ukf")
+        self.declare_parameter("model", "calibrated")
+        for name, value in ForceConfig().to_params().items():
+            self.declare_parameter(name, value)
+        self.declare_parameter("rig_file", "")
+        self.declare_parameter("num_cameras", 8)
         values = {n: self.get_parameter(n).value for n in defaults}
         dof = str(values["dof_set"])
         values["dof_set"] = tuple(s.strip() for s in dof.split(",")) if "," in dof else dof
@@ -80,9 +89,25 @@ class TrackerNode(Node):
             raise ConfigError("profile_timeout", f"must be in (0, 3600] s, got {self.profile_timeout}")
         self.frame_id = str(self.get_parameter("frame_id").value)
         self.publish_markers = bool(self.get_parameter("publish_markers").value)
+        self.estimator = str(self.get_parameter("estimator").value)
+        if self.estimator not in ESTIMATORS:
+            raise ConfigError("estimator", f"must be one of {ESTIMATORS}, got {self.estimator!r}")
+        self.model = str(self.get_parameter("model").value)
+        if self.model not in ("calibrated", "generic"):
+            raise ConfigError("model", f"must be 'calibrated' or 'generic', got {self.model!r}")
+        if self.model == "generic" and "surface" in defaults:
+            self.config = TrackerConfig.from_dict({**self.config.to_dict(), "surface": "profile"})
+        self.force_config = ForceConfig.from_params({n: self.get_parameter(n).value
+                                                     for n in ForceConfig().to_params()})
 
-        self.tracker: Tracker | None = None
+        self.tracker: Tracker | ForceTracker | None = None
         self.profile_source = ""
+        self.rig: Rig | None = None
+        self._pending_profile: tuple[HandProfile, str] | None = None
+        self._rig_subs: list[Any] = []
+        self.rig_assembler: RigAssembler | None = None
+        if self.config.observation == "silhouette":
+            self._setup_rig()
         self.conversion_errors = 0
         self._last_input_ns = self.get_clock().now().nanoseconds
         self._timed_out = False
@@ -94,7 +119,7 @@ class TrackerNode(Node):
         self.pub_ok = self.create_publisher(Bool, TRACKING_OK_TOPIC, contract.reliable_qos())
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, contract.reliable_qos())
 
-        path = str(self.get_parameter("profile").value)
+        path = "generic" if self.model == "generic" else str(self.get_parameter("profile").value)
         if path:
             try:
                 self._set_profile(load_profile(path), f"parameter profile={path}")
@@ -107,9 +132,55 @@ class TrackerNode(Node):
                                                 contract.reliable_qos(depth=5))
         self.timer = self.create_timer(1.0 / self.config.frequency, self._watchdog)
 
+    # ------------------------------------------------------------------ camera rig (observation: silhouette)
+    def _setup_rig(self) -> None:
+        """The rig from parameter ``rig_file``, else from the latched camera_info/pose topics of ``num_cameras``."""
+        path = str(self.get_parameter("rig_file").value)
+        if path:
+            try:
+                self.rig = load_rig(path)
+            except (HandMsgsError, OSError) as exc:
+                raise ConfigError("rig_file", f"cannot load the rig {path!r}: {exc}") from exc
+            return
+        n = int(self.get_parameter("num_cameras").value)
+        if not 1 <= n <= 64:
+            raise ConfigError("num_cameras", f"must be in [1, 64], got {n}")
+        self.rig_assembler = RigAssembler(n)
+        for i in range(n):
+            self._rig_subs.append(self.create_subscription(CameraInfo, contract.camera_info_topic(i),
+                                                           self._rig_cb(i, True), contract.reliable_qos()))
+            self._rig_subs.append(self.create_subscription(TransformStamped, contract.camera_pose_topic(i),
+                                                           self._rig_cb(i, False), contract.latched_qos()))
+
+    def _rig_cb(self, i: int, info: bool) -> Any:
+        def cb(msg: Any) -> None:
+            asm = self.rig_assembler
+            if asm is None or self.rig is not None:
+                return
+            try:
+                if info:
+                    asm.set_intrinsics(i, camera_info_to_intrinsics(msg))
+                else:
+                    asm.set_pose(i, transform_to_matrix(msg))
+            except HandMsgsError as exc:
+                self.get_logger().warn(f"ignoring bad calibration of cam{i}: {exc}", throttle_duration_sec=2.0)
+                return
+            rig = asm.rig()
+            if rig is not None:
+                self.rig = rig
+                for sub in self._rig_subs:
+                    self.destroy_subscription(sub)
+                self._rig_subs = []
+                if self._pending_profile is not None:
+                    self._set_profile(*self._pending_profile)
+        return cb
+
     # ------------------------------------------------------------------ profile
     def _set_profile(self, profile: HandProfile, source: str) -> None:
-        self.tracker = Tracker(profile, self.config)
+        if self.config.observation == "silhouette" and self.rig is None:
+            self._pending_profile = (profile, source)          # built once the camera rig is complete
+            return
+        self.tracker = make_estimator(profile, self.config, self.estimator, self.force_config, self.rig)
         self.profile_source = source
         self.get_logger().info(f"tracking with profile '{profile.name}' from {source} "
                                f"(n = {self.tracker.layout.n}, m = {self.tracker.obs.m})")
@@ -132,6 +203,11 @@ class TrackerNode(Node):
                 rclpy.spin_once(self, timeout_sec=0.05)
             else:
                 executor.spin_once(timeout_sec=0.05)
+        if self.tracker is None and self._pending_profile is not None and self.rig_assembler is not None:
+            raise ProfileSourceError(
+                f"observation 'silhouette' has no complete camera rig within {self.profile_timeout:.1f} s (missing: "
+                f"{', '.join(self.rig_assembler.missing)}): set parameter 'rig_file' or publish the cameras' "
+                f"camera_info and latched pose topics")
         if self.tracker is None:
             raise ProfileSourceError(
                 f"no hand profile within {self.profile_timeout:.1f} s: set parameter 'profile' (a profile YAML path "
@@ -227,7 +303,7 @@ class TrackerNode(Node):
                 "points_dropped": str(c.points_dropped if c else 0),
                 "bad_inputs_dropped": str((c.bad_inputs if c else 0) + self.conversion_errors),
                 "predict_only": str(c.predict_only if c else 0),
-                "covariance_repairs": str(self.tracker.ukf.repairs if self.tracker is not None else 0),
+                "covariance_repairs": str(self.tracker.ukf.repairs if isinstance(self.tracker, Tracker) else 0),
                 "frames": str(c.frames if c else 0)}
         st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
         arr.status = [st]

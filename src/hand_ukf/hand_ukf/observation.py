@@ -28,6 +28,10 @@ get the distance to the grid box added.
 
 ``kind="thesis"`` is the thesis's observation for the ablation: a fixed random sample of ``thesis_samples`` (400)
 model surface points drawn without per-link rationing, the outside distance only, no voxel term.
+
+``kind="silhouette"`` is ours plus :class:`hand_ukf.silhouette_obs.SilhouetteObservation` (needs the camera rig):
+an even subset of the model samples (moved toward the capsule axes by ``silhouette_shrink``) projected into every
+camera against the hull's silhouettes, and silhouette pixels that the projected capsules must cover.
 """
 
 from __future__ import annotations
@@ -38,11 +42,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from hand_msgs_py.camera import Rig
 from hand_msgs_py.kinematics import HandKinematics
 from hand_msgs_py.profile import HandProfile
 from hand_msgs_py.skeleton import FINGERS, KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, THUMB
 
 from .errors import ObservationError
+from .silhouette_obs import SilhouetteObservation
 from .state import StateLayout
 
 F64 = NDArray[np.float64]
@@ -266,13 +272,20 @@ class ObservationParams:
     sigma_model: float = 0.004
     sigma_voxel: float = 0.004
     thesis_samples: int = 400
+    silhouette_width: int = 320
+    silhouette_samples: int = 0
+    silhouette_coverage: int = 64
+    silhouette_cap: float = 6.0
+    sigma_silhouette: float = 1.0
+    silhouette_shrink: float = 0.5
     seed: int = 0
 
 
 class VoxelObservation:
     """``hx`` for the UKF: (N, n) sigma points -> (N, m) capped distances, after :meth:`set_frame`."""
 
-    def __init__(self, profile: HandProfile, layout: StateLayout, params: ObservationParams) -> None:
+    def __init__(self, profile: HandProfile, layout: StateLayout, params: ObservationParams,
+                 rig: Rig | None = None) -> None:
         self.profile = profile
         self.layout = layout
         self.p = params
@@ -295,12 +308,49 @@ class VoxelObservation:
         self.m = self.n_model + self.n_voxel
         self.R = np.concatenate([np.full(self.n_model, params.sigma_model ** 2),
                                  np.full(self.n_voxel, params.sigma_voxel ** 2)])
+        self.sil: SilhouetteObservation | None = None
+        if params.kind == "silhouette":                 # ours + silhouette consistency in every camera of the rig
+            if rig is None:
+                raise ObservationError("observation 'silhouette' needs the camera rig")
+            ns = min(params.silhouette_samples, self.n_model)
+            self._sil_idx = np.unique(np.linspace(0, self.n_model - 1, ns).round().astype(np.intp)[:ns])
+            self._sil_link = self.s_link[self._sil_idx]
+            self._sil_local = self._shrunk(self.s_local[self._sil_idx], self._sil_link, params.silhouette_shrink)
+            self.sil = SilhouetteObservation(rig, self.caps.ra, self.caps.rb, params.silhouette_width,
+                                             len(self._sil_idx), params.silhouette_coverage, cap_px=params.silhouette_cap,
+                                             seed=params.seed)
+            self.m += self.sil.m
+            self.R = np.concatenate([self.R, np.full(self.sil.m, params.sigma_silhouette ** 2)])
         self.z = np.zeros(self.m)
         self.base_wrist = np.zeros(6)
         self.field: DistanceField | None = None
         self._vox: F64 = np.zeros((0, 3))
         self._cand: NDArray[np.intp] = np.zeros((0, params.k_links), dtype=np.intp)
         self._rng = np.random.default_rng(params.seed)
+
+    def _shrunk(self, local: F64, link: NDArray[np.intp], shrink: float) -> F64:
+        """Link-frame points moved toward the axis of the nearest capsule of their link (0 = on the axis, 1 =
+        unchanged): a calibrated girth that is too big then does not put them outside the true silhouettes."""
+        out = local.copy()
+        for k in np.unique(link):
+            sel = link == k
+            caps = np.flatnonzero(self.caps.link == k)
+            if len(caps) == 0:
+                continue
+            a, b = self.caps.a[caps][None], self.caps.b[caps][None]             # (1, S_k, 3)
+            ab = b - a
+            w = local[sel][:, None] - a
+            t = np.clip(np.sum(w * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
+            foot = a + t[..., None] * ab                                         # (P_k, S_k, 3)
+            d = np.linalg.norm(local[sel][:, None] - foot, axis=2)
+            f = foot[np.arange(len(d)), np.argmin(d, axis=1)]
+            out[sel] = f + shrink * (local[sel] - f)
+        return out
+
+    def _sil_points(self) -> F64:
+        """(N, P_s, 3) world positions of the silhouette term's (shrunk) samples for the last FK batch."""
+        r, p = self._fk.link_R[:, self._sil_link], self._fk.link_p[:, self._sil_link]
+        return np.einsum("npij,pj->npi", r, self._sil_local) + p
 
     def _pack_samples(self) -> None:
         """Sort the samples by link and keep each link's block (3, P_l) so a few batched matmuls move them all."""
@@ -338,6 +388,9 @@ class VoxelObservation:
             self._cand = np.argpartition(d, k - 1, axis=1)[:, :k]
             self._cand_ra, self._cand_rb = self.caps.ra[self._cand][None], self.caps.rb[self._cand][None]
             self._cand_len2 = self._len2[self._cand][None]
+        if self.sil is not None:
+            a, b = self._segments(x_mean[None])
+            self.sil.set_frame(centres, voxel_size, a, b)
 
     def _segments(self, sig: F64) -> tuple[F64, F64]:
         q, w = self.layout.to_pose(sig, self.base_wrist)
@@ -377,6 +430,8 @@ class VoxelObservation:
             ca, cb = a[:, self._cand], b[:, self._cand]                     # (N, M, k, 3)
             d = self._seg_dist(self._vox[None, :, None, :], ca, cb, self._cand_ra, self._cand_rb, self._cand_len2)
             out.append(self._cap(d.min(axis=2), self.p.voxel_cap))
+        if self.sil is not None:
+            out.append(self.sil.values(self._sil_points(), a, b))
         return np.concatenate(out, axis=1)
 
     def full_cost(self, sig: F64, voxels: F64) -> F64:
@@ -390,7 +445,11 @@ class VoxelObservation:
         d1 = self._cap(self.field.outside(pts))
         d2 = self._seg_dist(voxels[None, :, None, :], a[:, None], b[:, None], self.caps.ra[None, None],
                             self.caps.rb[None, None]).min(axis=2)
-        return np.mean(d1 * d1, axis=1) + np.mean(self._cap(d2, self.p.voxel_cap) ** 2, axis=1)
+        cost = np.mean(d1 * d1, axis=1) + np.mean(self._cap(d2, self.p.voxel_cap) ** 2, axis=1)
+        if self.sil is not None:                        # in the filter's weighting: px scaled by sigma_model/sigma_px
+            ds = self.sil.values(self._sil_points(), a, b, all_caps=True) * (self.p.sigma_model / self.p.sigma_silhouette)
+            cost = cost + np.mean(ds * ds, axis=1)
+        return cost
 
     def model_points_world(self, x: F64) -> F64:
         """(P, 3) world positions of the model samples at state ``x`` (for markers and tests)."""

@@ -17,10 +17,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hand_msgs_py.camera import Rig
 from hand_msgs_py.profile import HandProfile
 
 from .config import TrackerConfig
-from .errors import InitializationError, NumericalError, ObservationError
+from .errors import ConfigError, InitializationError, NumericalError, ObservationError
 from .init import initialize
 from .observation import VoxelObservation
 from .process import process_noise, transition_matrix
@@ -68,13 +69,16 @@ class Counters:
 
 
 class Tracker:
-    """The tracker for one profile and configuration."""
+    """The tracker for one profile and configuration (``rig``: the cameras, needed by ``observation: silhouette``)."""
 
-    def __init__(self, profile: HandProfile, config: TrackerConfig | None = None) -> None:
+    def __init__(self, profile: HandProfile, config: TrackerConfig | None = None, rig: Rig | None = None) -> None:
         self.profile = profile
         self.cfg = config or TrackerConfig()
+        if self.cfg.observation == "silhouette" and (rig is None or len(rig) == 0):
+            raise ConfigError("observation", "'silhouette' needs the camera rig (Tracker(..., rig=...); the node: "
+                                             "parameter rig_file or the camera_info/pose topics)")
         self.layout = StateLayout.from_profile(self.cfg.dof_set, profile)
-        self.obs = VoxelObservation(profile, self.layout, self.cfg.observation_params())
+        self.obs = VoxelObservation(profile, self.layout, self.cfg.observation_params(), rig)
         self.ukf = UKF(MerweSigmaPoints(self.layout.n, self.cfg.alpha, self.cfg.beta, self.cfg.kappa),
                        residual_x=self.layout.residual, x_mean_fn=self.layout.mean,
                        constrain=self.layout.constrain, jitter=self.cfg.jitter, repair=True)

@@ -1,0 +1,256 @@
+"""Silhouette-consistency observation: the model compared with the voxel hull's silhouettes in every camera.
+
+A visual hull is bigger than the hand (phantom volume between the fingers and around the palm), so distances to the
+hull are nearly flat over many poses.  Its *silhouettes* are not inflated: projected into the cameras that carved
+it, the hull covers exactly the input silhouettes (up to the voxel discretization).  Two terms, both target 0, in
+pixels of a downsampled image (``width`` columns, the height scaled alike):
+
+1. **model -> silhouette**: a fixed subset of the model's surface samples, projected into every camera, must fall
+   inside the silhouette: each one's value is the (bilinear) outside distance to the silhouette, from one
+   ``cv2.distanceTransform`` per camera per frame.
+2. **coverage**: ``coverage`` silhouette pixels per camera (drawn per frame) must be covered by some projected model
+   capsule: each one's value is the 2D distance to the nearest of its ``k`` candidate capsules (the nearest at the
+   predicted mean) minus the capsule's projected radius, 0 inside.
+
+Per frame (once): the hull's surface voxels (an interior voxel adds nothing to a silhouette) are projected into
+every camera in one matmul and splatted at voxel size, small holes are closed, the distance transform is computed
+(only when part 1 is on) and the coverage pixels drawn.  Per sigma-point batch: one batched projection of the
+samples and capsule ends into all cameras, one ``cv2.remap`` per camera (bilinear lookup) and one flat gather of the
+candidate capsules.  Distances pass a soft cap ``c tanh(d / c)``.  The tracker's default for ``silhouette`` is
+coverage only (part 1 measured worse with the hull-calibrated profile; see the README).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from hand_msgs_py.camera import Camera, Intrinsics, Rig, project_camera_points
+
+from .errors import ObservationError
+
+F64 = NDArray[np.float64]
+
+
+def _scaled(intr: Intrinsics, width: int) -> tuple[Intrinsics, float]:
+    """Intrinsics of the same camera on an image ``width`` columns wide (pixel centres map exactly)."""
+    s = width / intr.width
+    h = max(int(round(intr.height * s)), 1)
+    k = np.array(intr.K, dtype=float)
+    k[0, 0] *= s
+    k[0, 1] *= s
+    k[1, 1] *= s
+    k[0, 2] = (k[0, 2] + 0.5) * s - 0.5
+    k[1, 2] = (k[1, 2] + 0.5) * s - 0.5
+    return Intrinsics(int(width), h, k, tuple(intr.D)), s
+
+
+def surface_voxels(centres: F64, voxel_size: float) -> F64:
+    """The voxels of a cloud on a regular lattice that miss at least one of their 6 face neighbours (the hull's
+    surface: an interior voxel projects inside the surface's silhouette, so it adds nothing); the cloud unchanged
+    when its centres are not on one lattice of ``voxel_size``."""
+    if len(centres) < 27:
+        return centres
+    lo = centres.min(axis=0)
+    g = (centres - lo) / voxel_size
+    idx = np.rint(g).astype(np.int64)
+    if np.max(np.abs(g - idx)) > 0.1:
+        return centres
+    idx += 1
+    shape = idx.max(axis=0) + 2
+    occ = np.zeros(tuple(int(v) for v in shape), dtype=bool)
+    occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+    inner = occ[1:-1, 1:-1, 1:-1].copy()
+    for ax in range(3):
+        for sh in (0, 2):
+            sl = [slice(1, -1)] * 3
+            sl[ax] = slice(sh, sh + inner.shape[ax])
+            inner &= occ[tuple(sl)]
+    keep = ~inner[idx[:, 0] - 1, idx[:, 1] - 1, idx[:, 2] - 1]
+    return centres[keep]
+
+
+def hull_silhouettes(rig_intr: list[Intrinsics], R: F64, t: F64, centres: F64, voxel_size: float
+                     ) -> list[NDArray[np.uint8]]:
+    """Silhouettes (H, W) uint8 0/1 of a voxel cloud in every camera (optical-frame rotation R (C,3,3), t (C,3)):
+    every voxel centre's pixel is set, dilated to the voxel's projected size when it spans more than a pixel, and
+    small holes are closed (3x3 closing)."""
+    out = []
+    centres = surface_voxels(np.asarray(centres, dtype=float), voxel_size)
+    pcs = (centres @ R.reshape(-1, 3).T + t.reshape(-1)).reshape(len(centres), len(R), 3)   # all cameras at once
+    for c, intr in enumerate(rig_intr):
+        pc = pcs[:, c]
+        front = pc[:, 2] > 1e-3
+        uv = np.rint(project_camera_points(intr, pc[front])).astype(np.int64)
+        h, w = intr.height, intr.width
+        ok = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+        img = np.zeros((h, w), dtype=np.uint8)
+        img[uv[ok, 1], uv[ok, 0]] = 1
+        if len(pc) and front.any():
+            r_px = 0.5 * voxel_size * float(intr.K[0, 0]) / float(pc[front, 2].min())
+            k = 2 * int(np.floor(r_px)) + 1
+            if k > 1:
+                img = cv2.dilate(img, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+        img = cv2.morphologyEx(img, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+        out.append(img)
+    return out
+
+
+class SilhouetteObservation:
+    """Per-frame silhouettes of the hull and the two silhouette terms for a batch of model poses."""
+
+    def __init__(self, rig: Rig, ra: F64, rb: F64, width: int = 320, n_samples: int = 0, coverage: int = 64,
+                 k_caps: int = 3, cap_px: float = 6.0, seed: int = 0) -> None:
+        if len(rig) == 0:
+            raise ObservationError("the silhouette observation needs a rig with at least one camera")
+        if width < 16:
+            raise ObservationError(f"silhouette image width must be >= 16 px, got {width}")
+        scaled = [_scaled(c.intrinsics, width) for c in rig.cameras]
+        self.intr = [s[0] for s in scaled]
+        self.R = np.stack([c.T_cam_world[:3, :3] for c in rig.cameras])
+        self.t = np.stack([c.T_cam_world[:3, 3] for c in rig.cameras])
+        self._Rcat = self.R.reshape(-1, 3)                 # (3C, 3): all cameras in one matmul
+        self._tcat = self.t.reshape(-1)
+        self.f = np.array([i.K[0, 0] for i in self.intr])
+        self.C = len(rig)
+        self.H = max(i.height for i in self.intr)
+        self.W = int(width)
+        self.ra, self.rb = np.asarray(ra, float), np.asarray(rb, float)
+        self.n_samples = int(n_samples)
+        self.coverage = int(coverage)
+        self.k = int(min(k_caps, len(self.ra)))
+        self.cap = float(cap_px)
+        self.m = self.C * (self.n_samples + self.coverage)
+        self._rng = np.random.default_rng(seed)
+        self.sil: list[NDArray[np.uint8]] = []
+        self._dt: NDArray[np.float32] | None = None
+        self._pix = np.zeros((self.C, self.coverage, 2))
+        self._pix32 = self._pix.astype(np.float32)
+        self._cand = np.zeros((self.C, self.coverage, self.k), dtype=np.intp)
+
+    # ------------------------------------------------------------------ geometry
+    def project(self, pts: F64) -> tuple[F64, F64]:
+        """(N, P, 3) world points -> (C, N, P, 2) downsampled pixels and (C, N, P) depths (all cameras at once)."""
+        n, p = pts.shape[:2]
+        pc = (pts.reshape(-1, 3) @ self._Rcat.T + self._tcat).reshape(n, p, self.C, 3).transpose(2, 0, 1, 3)
+        uv = np.stack([project_camera_points(intr, pc[c]) for c, intr in enumerate(self.intr)])
+        return uv, pc[..., 2]
+
+    def _capsules_2d(self, a: F64, b: F64) -> tuple[F64, F64, F64, F64]:
+        """Projected capsule ends (C, N, S, 2) and projected radii (C, N, S) at both ends."""
+        s = a.shape[1]
+        uv, z = self.project(np.concatenate([a, b], axis=1))
+        f = self.f[:, None, None]
+        return (uv[:, :, :s], uv[:, :, s:], self.ra * f / np.maximum(z[:, :, :s], 1e-3),
+                self.rb * f / np.maximum(z[:, :, s:], 1e-3))
+
+    @staticmethod
+    def _seg2d(p: F64, a: F64, b: F64, ra: F64, rb: F64) -> F64:
+        """2D distance from points p to tapered segments (a, b, ra, rb) minus the radius, 0 inside; broadcasting
+        (u and v kept apart: numpy reductions over a last axis of 2 are slow)."""
+        abx, aby = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+        wx, wy = p[..., 0] - a[..., 0], p[..., 1] - a[..., 1]
+        t = np.clip((wx * abx + wy * aby) / np.maximum(abx * abx + aby * aby, 1e-9), 0.0, 1.0)
+        dx, dy = wx - t * abx, wy - t * aby
+        return np.maximum(np.sqrt(dx * dx + dy * dy) - (ra + t * (rb - ra)), 0.0)
+
+    # ------------------------------------------------------------------ per frame
+    def set_frame(self, centres: F64, voxel_size: float, a_mean: F64, b_mean: F64) -> None:
+        """Silhouettes, distance transforms and coverage pixels of this frame; the coverage pixels' candidate
+        capsules are taken from the capsule ends (1, S, 3) at the predicted mean."""
+        c = np.asarray(centres, dtype=float)
+        if c.ndim != 2 or c.shape[1] != 3 or len(c) == 0:
+            raise ObservationError(f"voxel centres must be a non-empty (N, 3) array, got {c.shape}")
+        self.sil = hull_silhouettes(self.intr, self.R, self.t, c, voxel_size)
+        if self.n_samples:                                   # the model -> silhouette part needs the distances
+            dt = np.full((self.C, self.H, self.W), self.cap * 10, dtype=np.float32)   # pad: far outside
+            for i, s in enumerate(self.sil):
+                h, w = s.shape
+                dt[i, :h, :w] = cv2.distanceTransform((s == 0).astype(np.uint8), cv2.DIST_L2,
+                                                      cv2.DIST_MASK_PRECISE)
+            self._dt = dt
+        if self.coverage:
+            pix = np.zeros((self.C, self.coverage, 2))
+            for i, s in enumerate(self.sil):
+                vv, uu = np.nonzero(s)
+                if len(uu) == 0:
+                    pix[i] = -1e4                                    # nothing to cover: far off, value capped
+                    continue
+                sel = self._rng.choice(len(uu), self.coverage, replace=len(uu) < self.coverage)
+                pix[i, :, 0], pix[i, :, 1] = uu[sel], vv[sel]
+            self._pix = pix
+            self._pix32 = pix.astype(np.float32)
+            uva, uvb, pra, prb = self._capsules_2d(a_mean, b_mean)      # (C, 1, S, ...)
+            d = self._seg2d(pix[:, :, None, :], uva[:, 0, None], uvb[:, 0, None], pra[:, 0, None], prb[:, 0, None])
+            self._cand = np.argpartition(d, self.k - 1, axis=2)[:, :, :self.k]          # (C, K, k)
+
+    def _lookup(self, uv: F64) -> F64:
+        """Bilinear outside distance (px) of (C, N, P, 2) pixels (one cv2.remap per camera); beyond the image the
+        distance to it is added."""
+        if self._dt is None:
+            raise ObservationError("set_frame must be called before the silhouette lookup")
+        u = np.clip(uv[..., 0], 0.0, self.W - 1.0).astype(np.float32)
+        v = np.clip(uv[..., 1], 0.0, self.H - 1.0).astype(np.float32)
+        beyond = np.abs(uv[..., 0] - u) + np.abs(uv[..., 1] - v)
+        d = np.stack([cv2.remap(self._dt[c], u[c], v[c], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+                      for c in range(self.C)])
+        return d + beyond
+
+    def values(self, pts: F64, a: F64, b: F64, all_caps: bool = False) -> F64:
+        """(N, n_samples, 3) model samples and capsule ends (N, S, 3) -> (N, m) capped px: per camera the
+        samples' outside distances, then the coverage distances (against every capsule with ``all_caps``, for
+        poses far from the predicted mean such as the initialization's candidates)."""
+        n = a.shape[0]
+        if pts.shape[:2] != (n, self.n_samples):
+            raise ObservationError(f"expected ({n}, {self.n_samples}) model samples, got {pts.shape[:2]}")
+        out = [np.zeros((n, 0))]
+        if self.n_samples:
+            uv, _ = self.project(pts)
+            out.append(self._lookup(uv).transpose(1, 0, 2).reshape(n, -1))            # (N, C * P)
+        if self.coverage:
+            uva, uvb, pra, prb = self._capsules_2d(a, b)                            # (C, N, S, ...)
+            caps = np.concatenate([uva, uvb, pra[..., None], prb[..., None]], axis=3)   # (C, N, S, 6)
+            if all_caps:
+                g = caps[:, :, None].astype(np.float32)                             # (C, N, 1, S, 6)
+            else:                                                                   # one flat gather
+                s_n = caps.shape[2]
+                flat = ((np.arange(self.C)[:, None, None, None] * n + np.arange(n)[None, :, None, None]) * s_n
+                        + self._cand[:, None])                                      # (C, N, K, k)
+                g = caps.astype(np.float32).reshape(-1, 6)[flat]                    # (C, N, K, k, 6)
+            d = self._seg2d(self._pix32[:, None, :, None, :], g[..., 0:2], g[..., 2:4], g[..., 4],
+                            g[..., 5]).min(axis=3)                                  # (C, N, K)
+            out.append(d.transpose(1, 0, 2).reshape(n, -1).astype(np.float64))
+        v = np.concatenate(out, axis=1)
+        return self.cap * np.tanh(v / self.cap)
+
+
+class RigAssembler:
+    """Collects ``n`` cameras' intrinsics and poses (as they arrive on the camera_info / pose topics) into a Rig."""
+
+    def __init__(self, n: int) -> None:
+        if n < 1:
+            raise ObservationError(f"num_cameras must be >= 1, got {n}")
+        self.n = int(n)
+        self.intr: dict[int, Intrinsics] = {}
+        self.pose: dict[int, F64] = {}
+
+    def set_intrinsics(self, i: int, intr: Intrinsics) -> None:
+        """Camera ``i``'s intrinsics (the latest wins)."""
+        self.intr[int(i)] = intr
+
+    def set_pose(self, i: int, T_world_cam: F64) -> None:
+        """Camera ``i``'s pose world -> cam{i}_optical (the latest wins)."""
+        self.pose[int(i)] = np.asarray(T_world_cam, dtype=float)
+
+    @property
+    def missing(self) -> list[str]:
+        """What is still missing, e.g. ``['cam3 camera_info', 'cam5 pose']``."""
+        return ([f"cam{i} camera_info" for i in range(self.n) if i not in self.intr]
+                + [f"cam{i} pose" for i in range(self.n) if i not in self.pose])
+
+    def rig(self) -> Rig | None:
+        """The rig once every camera has both, else None."""
+        if self.missing:
+            return None
+        return Rig(tuple(Camera(f"cam{i}", self.intr[i], self.pose[i]) for i in range(self.n)))
