@@ -45,7 +45,7 @@ from .errors import ConfigError, InitializationError, ObservationError
 from .init import initialize
 from .observation import DistanceField, VoxelObservation
 from .state import StateLayout
-from .tracker import Counters, Estimate, Tracker
+from .tracker import Counters, Estimate, Tracker, admit_cloud
 
 F64 = NDArray[np.float64]
 
@@ -357,21 +357,10 @@ class ForceTracker:
         """Process one voxel cloud (the rules of :meth:`hand_ukf.tracker.Tracker.step`); returns the estimate or
         None when the input was ignored or no estimate exists yet."""
         t0 = time.perf_counter()
-        self.counters.frames += 1
-        try:
-            c, size, dropped = self.clean(centres, sizes)
-        except ObservationError:
-            self.counters.bad_inputs += 1
+        admitted = admit_cloud(self, stamp_ns, centres, sizes)
+        if admitted is None:
             return None
-        self.counters.points_dropped += dropped
-        stamp = int(stamp_ns)
-        if self.last_stamp is not None and stamp <= self.last_stamp:
-            if self.last_stamp - stamp > self.cfg.jump_back * 1e9:
-                self.counters.reset("time_jump_back")
-                self.reset()
-            else:
-                self.counters.stale_stamps += 1
-                return None
+        c, size, stamp = admitted
         dt = 0.0
         if not self.initialized:
             if len(c) < self.cfg.init_min_voxels or not self._init_from(c, size, stamp, None):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -174,21 +175,10 @@ class Tracker:
         """Process one voxel cloud; returns the estimate, or None when the input was ignored or no estimate exists
         yet (not initialized and the cloud cannot initialize)."""
         t0 = time.perf_counter()
-        self.counters.frames += 1
-        try:
-            c, size, dropped = self.clean(centres, sizes)
-        except ObservationError:
-            self.counters.bad_inputs += 1
+        admitted = admit_cloud(self, stamp_ns, centres, sizes)
+        if admitted is None:
             return None
-        self.counters.points_dropped += dropped
-        stamp = int(stamp_ns)
-        if self.last_stamp is not None and stamp <= self.last_stamp:
-            if self.last_stamp - stamp > self.cfg.jump_back * 1e9:
-                self.counters.reset("time_jump_back")
-                self.reset()
-            else:
-                self.counters.stale_stamps += 1
-                return None
+        c, size, stamp = admitted
         if not self.initialized:
             if len(c) < self.cfg.init_min_voxels or not self._init_from(c, size, stamp, None):
                 self.last_stamp = stamp if self.last_stamp is None else max(stamp, self.last_stamp)
@@ -226,3 +216,26 @@ class Tracker:
                                       1e3 * (time.perf_counter() - t0))
             return None
         return self._estimate(stamp, True, "ok", nis, 1e3 * (time.perf_counter() - t0))
+
+
+def admit_cloud(est: Any, stamp_ns: int, centres: ArrayLike, sizes: ArrayLike | float
+                ) -> tuple[F64, float, int] | None:
+    """Input rules shared by every estimator (``est`` has ``counters``, ``cfg``, ``last_stamp``, ``reset``): count
+    the frame; clean the cloud (malformed: counted, None); ignore an old or duplicate stamp (counted, None), but reset
+    on a jump back of more than ``jump_back`` (a looping bag).  Returns (points, voxel size, stamp)."""
+    est.counters.frames += 1
+    try:
+        c, size, dropped = Tracker.clean(centres, sizes)
+    except ObservationError:
+        est.counters.bad_inputs += 1
+        return None
+    est.counters.points_dropped += dropped
+    stamp = int(stamp_ns)
+    if est.last_stamp is not None and stamp <= est.last_stamp:
+        if est.last_stamp - stamp > est.cfg.jump_back * 1e9:
+            est.counters.reset("time_jump_back")
+            est.reset()
+        else:
+            est.counters.stale_stamps += 1
+            return None
+    return c, size, stamp
