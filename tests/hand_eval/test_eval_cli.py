@@ -63,7 +63,8 @@ def test_eval_broken_graph_fails_check_naming_metrics(sample_bag: Path, tmp_path
     out = tmp_path / "broken"
     res = hand_eval(str(sample_bag), "--nodes", "", "--exec",
                     f"fake={sys.executable} {FAKE} {sample_bag} --bias-deg 25 --drop-every 3",
-                    "--profile", "user1", "-o", str(out), "--check", str(CHECK), "--lockstep-timeout", "0.4")
+                    "--profile", "user1", "-o", str(out), "--check", str(CHECK), "--lockstep-timeout", "0.4",
+                    "--lockstep-warmup", "0.4")
     assert res.returncode == 6, res.stderr
     assert "joint_mae_deg_mean" in res.stderr and "frames_dropped" in res.stderr
     assert "Traceback" not in res.stderr

@@ -138,6 +138,19 @@ def test_lockstep_waits_for_ack_and_counts_timeouts() -> None:
     assert core.gate.timed_out_stamps == [sent[2][1]]
 
 
+def test_gate_gives_the_first_set_the_warmup() -> None:
+    """Before the graph's first answer a set may take the warm-up time; afterwards the normal timeout applies."""
+    ft = FakeTime()
+    g = LockstepGate(1.0, now=ft.now, warmup_s=10.0)
+    g.sent(10)
+    ft.t += 5.0
+    assert g._expire() is False and g.timeouts == 0
+    g.ack(10)
+    g.sent(20)
+    ft.t += 1.5
+    assert g.wait() is False and g.timeouts == 1 and g.timed_out_stamps == [20]
+
+
 def test_gate_ignores_stale_acks() -> None:
     ft = FakeTime()
     g = LockstepGate(1.0, now=ft.now)

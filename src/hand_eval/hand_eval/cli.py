@@ -273,7 +273,8 @@ def replay(bag: Path, outdir: Path, args: argparse.Namespace,
     try:
         launcher.start()
         cfg = PlayerConfig(rate=args.rate, lockstep=not args.realtime, lockstep_timeout_s=args.lockstep_timeout,
-                           start_offset_s=args.start_offset, duration_s=args.duration,
+                           lockstep_warmup_s=args.lockstep_warmup, start_offset_s=args.start_offset,
+                           duration_s=args.duration,
                            lockstep_window=args.lockstep_window)
         bar = _progress(inp.set_stamps, bag.name, args.no_progress)
         stop = threading.Event()
@@ -455,6 +456,8 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--lockstep", action="store_true", help="lock-step replay (the default)")
     m.add_argument("--rate", type=float, default=None, help="replay at this rate factor of real time instead")
     p.add_argument("--lockstep-timeout", type=float, default=2.0, help="seconds before a set counts as dropped")
+    p.add_argument("--lockstep-warmup", type=float, default=15.0,
+                   help="seconds the sets sent before the graph's first answer may take (tracker initialization)")
     p.add_argument("--lockstep-window", type=int, default=1,
                    help="sets in flight unanswered (default 1: strict lock-step; more pipelines the graph)")
     p.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds of each bag")

@@ -55,6 +55,7 @@ class PlayerConfig:
     clock: bool = True
     clock_hz: float = 100.0
     lockstep_timeout_s: float = 2.0
+    lockstep_warmup_s: float = 15.0
     max_loops: int | None = None
     duration_s: float | None = None
     lockstep_window: int = 1
@@ -68,6 +69,8 @@ class PlayerConfig:
             raise PlayerError(f"clock rate must be > 0 Hz, got {self.clock_hz}")
         if not (self.lockstep_timeout_s > 0):
             raise PlayerError(f"lock-step timeout must be > 0 s, got {self.lockstep_timeout_s}")
+        if not (self.lockstep_warmup_s >= 0):
+            raise PlayerError(f"lock-step warm-up must be >= 0 s, got {self.lockstep_warmup_s}")
         if self.lockstep_window < 1:
             raise PlayerError(f"lock-step window must be >= 1 set, got {self.lockstep_window}")
         if self.duration_s is not None and not (self.duration_s > 0):
@@ -126,15 +129,17 @@ class LockstepGate:
 
     A set is answered by an output with exactly its stamp from every one of ``sources`` (e.g. the tracker's joint
     states and the retargeter's command); one unanswered for ``timeout_s`` is dropped from the window and counted
-    as a timeout.  ``window=1`` is strict lock-step; a larger window lets the graph's stages work on consecutive
+    as a timeout.  Until the first set is answered the graph is still warming up (the tracker initializes on its
+    first cloud), so sets sent before then get ``max(timeout_s, warmup_s)``.  ``window=1`` is strict lock-step; a larger window lets the graph's stages work on consecutive
     sets at once (pipelining) while still never running ahead of it by more than ``window`` sets.
     """
 
     def __init__(self, timeout_s: float, now: Callable[[], float] = time.monotonic,
-                 sources: Sequence[str] = ("ack",), window: int = 1) -> None:
+                 sources: Sequence[str] = ("ack",), window: int = 1, warmup_s: float = 0.0) -> None:
         if window < 1:
             raise PlayerError(f"lock-step window must be >= 1, got {window}")
         self.timeout_s = timeout_s
+        self.warmup_s = warmup_s
         self.window = int(window)
         self._now = now
         self._cond = threading.Condition()
@@ -163,9 +168,12 @@ class LockstepGate:
                 self.ack_latency_s.append(self._now() - hit[0])
                 self._cond.notify_all()
 
+    def _limit(self) -> float:
+        return self.timeout_s if self.acked else max(self.timeout_s, self.warmup_s)
+
     def _expire(self) -> bool:
         now = self._now()
-        old = sorted(s for s, (t, _) in self._pending.items() if now - t >= self.timeout_s)
+        old = sorted(s for s, (t, _) in self._pending.items() if now - t >= self._limit())
         for s in old:
             del self._pending[s]
             self.timeouts += 1
@@ -187,7 +195,7 @@ class LockstepGate:
                 if stop is not None and stop.is_set():
                     return ok
                 oldest = min(t for t, _ in self._pending.values())
-                self._cond.wait(max(0.0, min(oldest + self.timeout_s - self._now(), poll_s)))
+                self._cond.wait(max(0.0, min(oldest + self._limit() - self._now(), poll_s)))
             return ok
 
 
@@ -226,7 +234,7 @@ class PlayerCore:
         self.now = now
         self._sleep = sleep
         self.progress = progress
-        self.gate = LockstepGate(cfg.lockstep_timeout_s, now, ack_sources, cfg.lockstep_window)
+        self.gate = LockstepGate(cfg.lockstep_timeout_s, now, ack_sources, cfg.lockstep_window, cfg.lockstep_warmup_s)
         self.stats = PlayStats()
 
     def _wait_until(self, wall_t: float, stop: threading.Event, bag_t0: int, wall0: float) -> None:

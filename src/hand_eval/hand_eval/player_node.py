@@ -206,6 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="lock-step: these outputs must answer the set too (e.g. /hand/joint_states:"
                         "sensor_msgs/msg/JointState)")
     p.add_argument("--lockstep-timeout", type=float, default=2.0, help="lock-step: seconds before a set counts lost")
+    p.add_argument("--lockstep-warmup", type=float, default=15.0,
+                   help="lock-step: seconds sets may take until the graph first answers (tracker initialization)")
     p.add_argument("--lockstep-window", type=int, default=1,
                    help="lock-step: sets allowed in flight unanswered (1 = strict; more pipelines the graph)")
     p.add_argument("--loop", action="store_true", help="replay forever (or --max-loops times)")
@@ -230,7 +232,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         cfg = PlayerConfig(rate=args.rate, lockstep=args.lockstep, loop=args.loop, start_offset_s=args.start_offset,
                            clock=not args.no_clock, clock_hz=args.clock_hz, lockstep_timeout_s=args.lockstep_timeout,
-                           max_loops=args.max_loops, duration_s=args.duration, lockstep_window=args.lockstep_window)
+                           lockstep_warmup_s=args.lockstep_warmup, max_loops=args.max_loops, duration_s=args.duration,
+                           lockstep_window=args.lockstep_window)
     except HandEvalError as exc:
         print(f"player: error: {exc}", file=sys.stderr)
         return exc.exit_code
