@@ -8,6 +8,7 @@ joint_mae_deg_max: {max: 20.0}
 wrist_trans_err_mm_mean: {max: 10.0}
 silhouette_and_mean: {min: 0.85}
 silhouette_xor_mean: {max: 0.12}
-frames_dropped: {max: 0}
-lockstep_timeouts: {max: 0}
+# The first set may go unanswered by the retargeter (no command until the tracker's first confident estimate).
+frames_dropped: {max: 1}
+lockstep_timeouts: {max: 1}
 latency_ms_median: {max: 500.0}

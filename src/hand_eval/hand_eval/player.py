@@ -180,10 +180,12 @@ class LockstepGate:
             self.timed_out_stamps.append(s)
         return bool(old)
 
-    def wait(self, stop: threading.Event | None = None, poll_s: float = 0.05, drain: bool = False) -> bool:
+    def wait(self, stop: threading.Event | None = None, poll_s: float = 0.05, drain: bool = False,
+             tick: Callable[[], None] | None = None) -> bool:
         """Block until there is room for one more set (``drain``: until none is pending) or ``stop`` is set.
 
-        Returns False when a pending set timed out meanwhile (counted), else True.
+        ``tick`` is called every ``poll_s`` while waiting (the player re-publishes /clock, so a node that joined
+        late still gets the current time).  Returns False when a pending set timed out meanwhile (counted), else True.
         """
         limit = 1 if drain else self.window
         ok = True
@@ -196,6 +198,8 @@ class LockstepGate:
                     return ok
                 oldest = min(t for t, _ in self._pending.values())
                 self._cond.wait(max(0.0, min(oldest + self._limit() - self._now(), poll_s)))
+                if tick is not None:
+                    tick()
             return ok
 
 
@@ -236,6 +240,7 @@ class PlayerCore:
         self.progress = progress
         self.gate = LockstepGate(cfg.lockstep_timeout_s, now, ack_sources, cfg.lockstep_window, cfg.lockstep_warmup_s)
         self.stats = PlayStats()
+        self._clock_ns: int | None = None
 
     def _wait_until(self, wall_t: float, stop: threading.Event, bag_t0: int, wall0: float) -> None:
         """Sleep until ``wall_t``, ticking /clock at clock_hz with the bag time that corresponds to now."""
@@ -252,8 +257,14 @@ class PlayerCore:
             if self.clock is not None and self.now() < wall_t:
                 self.clock(bag_t0 + int((self.now() - wall0) * self.cfg.rate * NS))
 
+    def _tick_clock(self) -> None:
+        """Re-publish the current bag time on /clock (lock-step waits do not advance it)."""
+        if self.clock is not None and self._clock_ns is not None:
+            self.clock(self._clock_ns)
+
     def _emit(self, frame: Frame) -> None:
         if self.clock is not None:
+            self._clock_ns = frame.t_ns
             self.clock(frame.t_ns)
         for topic, _msgtype, data in frame.items:
             self.publish(topic, data)
@@ -277,7 +288,7 @@ class PlayerCore:
             if not self.cfg.loop or (self.cfg.max_loops is not None and loops >= self.cfg.max_loops):
                 break
         if self.cfg.lockstep:
-            self.gate.wait(stop, drain=True)
+            self.gate.wait(stop, drain=True, tick=self._tick_clock)
         self.stats.acked = self.gate.acked
         self.stats.timeouts = self.gate.timeouts
         self.stats.wall_s = self.now() - start_wall
@@ -309,7 +320,7 @@ class PlayerCore:
             any_played = True
             if self.cfg.lockstep:
                 if frame.is_set:
-                    self.gate.wait(stop)
+                    self.gate.wait(stop, tick=self._tick_clock)
             else:
                 self._wait_until(wall0 + (frame.t_ns - bag_t0) / NS / self.cfg.rate, stop, bag_t0, wall0)
                 if stop.is_set():
