@@ -360,20 +360,7 @@ class ForceTracker:
         admitted = admit_cloud(self, stamp_ns, centres, sizes)
         if admitted is None:
             return None
-        c, size, stamp = admitted
-        dt = 0.0
-        if not self.initialized:
-            if len(c) < self.cfg.init_min_voxels or not self._init_from(c, size, stamp, None):
-                self.last_stamp = stamp if self.last_stamp is None else max(stamp, self.last_stamp)
-                return None
-        else:
-            dt = (stamp - self.last_stamp) * 1e-9
-            if dt > self.cfg.max_dt:
-                if not self._init_from(c, size, stamp, "gap"):
-                    self.last_stamp = stamp
-                    return None
-                dt = 0.0
-        self.last_stamp = stamp
+        c, size, stamp, dt = admitted
         if len(c) == 0:
             self.counters.predict_only += 1
             return self._estimate(stamp, False, "predict_only_empty_cloud", dt, 1e3 * (time.perf_counter() - t0))

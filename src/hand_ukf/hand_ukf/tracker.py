@@ -178,20 +178,7 @@ class Tracker:
         admitted = admit_cloud(self, stamp_ns, centres, sizes)
         if admitted is None:
             return None
-        c, size, stamp = admitted
-        if not self.initialized:
-            if len(c) < self.cfg.init_min_voxels or not self._init_from(c, size, stamp, None):
-                self.last_stamp = stamp if self.last_stamp is None else max(stamp, self.last_stamp)
-                return None
-            dt = 0.0
-        else:
-            dt = (stamp - self.last_stamp) * 1e-9
-            if dt > self.cfg.max_dt:
-                if not self._init_from(c, size, stamp, "gap"):
-                    self.last_stamp = stamp
-                    return None
-                dt = 0.0
-        self.last_stamp = stamp
+        c, size, stamp, dt = admitted
         try:
             if dt > 0:
                 F, Q = self._noise(dt)
@@ -219,10 +206,12 @@ class Tracker:
 
 
 def admit_cloud(est: Any, stamp_ns: int, centres: ArrayLike, sizes: ArrayLike | float
-                ) -> tuple[F64, float, int] | None:
-    """Input rules shared by every estimator (``est`` has ``counters``, ``cfg``, ``last_stamp``, ``reset``): count
-    the frame; clean the cloud (malformed: counted, None); ignore an old or duplicate stamp (counted, None), but reset
-    on a jump back of more than ``jump_back`` (a looping bag).  Returns (points, voxel size, stamp)."""
+                ) -> tuple[F64, float, int, float] | None:
+    """Input rules shared by every estimator (``est`` has ``counters``, ``cfg``, ``last_stamp``, ``reset``,
+    ``initialized`` and ``_init_from``): count the frame; clean the cloud (malformed: counted, None); ignore an old or
+    duplicate stamp (counted, None), but reset on a jump back of more than ``jump_back`` (a looping bag); initialize
+    from the first usable cloud and re-initialize after a gap longer than ``max_dt``.  Returns (points, voxel size,
+    stamp, dt since the last frame; 0 right after an initialization), or None when there is no estimate to update."""
     est.counters.frames += 1
     try:
         c, size, dropped = Tracker.clean(centres, sizes)
@@ -238,4 +227,17 @@ def admit_cloud(est: Any, stamp_ns: int, centres: ArrayLike, sizes: ArrayLike | 
         else:
             est.counters.stale_stamps += 1
             return None
-    return c, size, stamp
+    dt = 0.0
+    if not est.initialized:
+        if len(c) < est.cfg.init_min_voxels or not est._init_from(c, size, stamp, None):
+            est.last_stamp = stamp if est.last_stamp is None else max(stamp, est.last_stamp)
+            return None
+    else:
+        dt = (stamp - est.last_stamp) * 1e-9
+        if dt > est.cfg.max_dt:
+            if not est._init_from(c, size, stamp, "gap"):
+                est.last_stamp = stamp
+                return None
+            dt = 0.0
+    est.last_stamp = stamp
+    return c, size, stamp, dt
