@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from hand_ukf.errors import ConfigError, NumericalError
+from hand_ukf.errors import ConfigError, NumericalError, ObservationError
 from hand_ukf.process import process_noise, transition_fx, transition_matrix
 from hand_ukf.sigma import MerweSigmaPoints
 from hand_ukf.state import StateLayout
@@ -79,6 +79,35 @@ def test_ukf_matches_filterpy(alpha: float, beta: float, kappa: float) -> None:
         np.testing.assert_allclose(ours.x, LAYOUT.constrain(ref.x[None])[0], atol=1e-9, rtol=0)
         np.testing.assert_allclose(ours.P, ref.P, atol=1e-9, rtol=0)
         ref.x = LAYOUT.constrain(ref.x[None])[0]
+
+
+def test_ukf_obs_dims_is_exact_and_evaluates_fewer_points() -> None:
+    """h depends on the positions only: with ``obs_dims = K`` the filter evaluates h on 2K + 1 sigma points instead
+    of 2N + 1 and still gives filterpy's x and P to 1e-9."""
+    rng = np.random.default_rng(3)
+    _, ref = make_pair(0.1, 2.0, 0.0)
+    fast = UKF(MerweSigmaPoints(N, 0.1, 2.0, 0.0), residual_x=LAYOUT.residual, x_mean_fn=LAYOUT.mean,
+               residual_z=residual_z, z_mean_fn=z_mean, constrain=LAYOUT.constrain, obs_dims=K)
+    x0 = np.array([1.0, 1.5, 3.0, 0.3, -0.2, 0.4, 0.0, 0.0, 0.1])
+    P0 = np.diag([0.2, 0.2, 0.3, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05]) + 0.01
+    fast.reset(x0, P0)
+    ref.x, ref.P = x0.copy(), P0.copy()
+    dt = 0.05
+    Q = process_noise([1e-3] * K, [1e-2] * K, [1e-1] * K, dt)
+    ref.Q = Q
+    F = transition_matrix(K, dt)
+    for step in range(10):
+        z = residual_z(hx_batch(x0)[0] + rng.normal(0, 0.05, 8), np.zeros(8))
+        fast.predict_linear(F, Q)
+        ref.predict(dt=dt)
+        fast.update(z, np.array([0.05] * 4 + [0.01] * 4), hx_batch, woodbury=step % 2 == 0)
+        ref.update(z, R=np.diag([0.05] * 4 + [0.01] * 4))
+        np.testing.assert_allclose(fast.x, LAYOUT.constrain(ref.x[None])[0], atol=1e-9, rtol=0)
+        np.testing.assert_allclose(fast.P, ref.P, atol=1e-9, rtol=0)
+        ref.x = LAYOUT.constrain(ref.x[None])[0]
+    assert fast.hx_evaluations == 10 * (2 * K + 1)
+    with pytest.raises(ObservationError, match="obs_dims"):
+        UKF(MerweSigmaPoints(N), obs_dims=N + 1)
 
 
 def test_ukf_generic_predict_matches_filterpy() -> None:

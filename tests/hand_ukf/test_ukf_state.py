@@ -66,7 +66,32 @@ def test_ukf_joint_limits_clip_sigma_points_and_estimate() -> None:
     F[j, lay.k + j] = 0.1
     ukf.predict_linear(F, np.eye(lay.n) * 1e-4)
     assert ukf.x[j] == pytest.approx(hi[j - len(lay.globals_)])   # clipped at the bound
-    assert ukf.x[lay.k + j] == pytest.approx(5.0)                  # velocity left free
+    assert ukf.x[lay.k + j] == pytest.approx(5.0)                  # plain constrain: velocity left free
+
+
+def test_ukf_stop_at_limits_zeroes_only_rates_into_the_bound() -> None:
+    """The estimate's inelastic stop: a joint at its upper bound keeps no flexing rate, one moving away keeps its
+    rate, a joint inside its range is untouched; with it a pegged joint can reopen under the prediction."""
+    lay = StateLayout.from_profile("default", PROFILE)
+    g = len(lay.globals_)
+    j, i, m = (lay.names.index(n) for n in ("index_pip", "ring_pip", "middle_pip"))
+    x = np.zeros(lay.n)
+    x[j], x[lay.k + j], x[2 * lay.k + j] = lay.upper[j - g] + 0.2, 5.0, 40.0     # past the bound, pushing in
+    x[i], x[lay.k + i], x[2 * lay.k + i] = lay.upper[i - g], -2.0, -10.0          # at the bound, leaving it
+    x[m], x[lay.k + m] = 0.5, 3.0                                                 # inside the range
+    out = lay.stop_at_limits(x[None])[0]
+    assert out[j] == pytest.approx(lay.upper[j - g]) and out[lay.k + j] == 0.0 and out[2 * lay.k + j] == 0.0
+    assert out[lay.k + i] == -2.0 and out[2 * lay.k + i] == -10.0
+    assert out[m] == 0.5 and out[lay.k + m] == 3.0
+    ukf = UKF(MerweSigmaPoints(lay.n, 0.5), residual_x=lay.residual, x_mean_fn=lay.mean, constrain=lay.constrain,
+              constrain_x=lay.stop_at_limits)
+    x = np.zeros(lay.n)
+    x[j], x[lay.k + j] = lay.upper[j - g] - 0.01, 5.0
+    ukf.reset(x, np.eye(lay.n) * 0.05)
+    F = np.eye(lay.n)
+    F[j, lay.k + j] = 0.1
+    ukf.predict_linear(F, np.eye(lay.n) * 1e-4)
+    assert ukf.x[j] == pytest.approx(lay.upper[j - g]) and ukf.x[lay.k + j] == 0.0
 
 
 def test_ukf_config_defaults_documented_and_ranges_refused() -> None:

@@ -317,7 +317,8 @@ class VoxelObservation:
             self._sil_link = self.s_link[self._sil_idx]
             self._sil_local = self._shrunk(self.s_local[self._sil_idx], self._sil_link, params.silhouette_shrink)
             self.sil = SilhouetteObservation(rig, self.caps.ra, self.caps.rb, params.silhouette_width,
-                                             len(self._sil_idx), params.silhouette_coverage, cap_px=params.silhouette_cap,
+                                             len(self._sil_idx), params.silhouette_coverage, k_caps=params.k_links,
+                                             cap_px=params.silhouette_cap,
                                              seed=params.seed)
             self.m += self.sil.m
             self.R = np.concatenate([self.R, np.full(self.sil.m, params.sigma_silhouette ** 2)])

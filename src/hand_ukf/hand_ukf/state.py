@@ -12,8 +12,11 @@ DOF sets (``dof_set``):
 
 Untracked joints stay at 0 (open hand); DIPs follow ``dip_coupling`` x PIP of the profile.
 
-Limits: joint angles are clipped to the profile's joint limits on every sigma point and on the estimate (positions
-only; the velocity and acceleration are left, so a joint resting at a bound can leave it again).  Roll, pitch and yaw
+Limits: joint angles are clipped to the profile's joint limits on every sigma point and on the estimate.  On a sigma
+point only the angle is clipped.  On the estimate (:meth:`StateLayout.stop_at_limits`) a joint at a bound also loses
+the velocity and acceleration that point into it (an inelastic stop), while rates pointing away are kept, so it can
+leave the bound again.  Without the stop, a joint pegged at a bound builds up an ever larger rate into it (measured:
+over 1000 deg/s after 2 s), and the prediction drives it back to the bound every frame: it never reopens.  Roll, pitch and yaw
 are wrapped to [-pi, pi) and averaged on the circle.
 """
 
@@ -103,6 +106,20 @@ class StateLayout:
         out = np.array(s, dtype=float, copy=True)
         out[..., self.wrap_pos] = (out[..., self.wrap_pos] + np.pi) % (2.0 * np.pi) - np.pi
         out[..., self.joint_pos] = np.clip(out[..., self.joint_pos], self.lower, self.upper)
+        return out
+
+    def stop_at_limits(self, s: F64) -> F64:
+        """:meth:`constrain`, then zero the velocity and acceleration of every joint at a bound that point into
+        that bound (for estimates, (..., n))."""
+        out = self.constrain(s)
+        if self.n < 3 * self.k or len(self.joint_pos) == 0:
+            return out
+        pos = out[..., self.joint_pos]
+        at_lo, at_hi = pos <= self.lower, pos >= self.upper
+        for part in (1, 2):
+            idx = self.joint_pos + part * self.k
+            rate = out[..., idx]
+            out[..., idx] = np.where((at_lo & (rate < 0)) | (at_hi & (rate > 0)), 0.0, rate)
         return out
 
     def residual(self, a: F64, b: F64) -> F64:

@@ -82,7 +82,8 @@ class Tracker:
         self.obs = VoxelObservation(profile, self.layout, self.cfg.observation_params(), rig)
         self.ukf = UKF(MerweSigmaPoints(self.layout.n, self.cfg.alpha, self.cfg.beta, self.cfg.kappa),
                        residual_x=self.layout.residual, x_mean_fn=self.layout.mean,
-                       constrain=self.layout.constrain, jitter=self.cfg.jitter, repair=True)
+                       constrain=self.layout.constrain, jitter=self.cfg.jitter, repair=True,
+                       obs_dims=self.layout.k, constrain_x=self.layout.stop_at_limits)
         self.P0 = self._diag3(self.cfg.p0_translation, self.cfg.p0_rotation, self.cfg.p0_joints)
         self.counters = Counters()
         self.initialized = False

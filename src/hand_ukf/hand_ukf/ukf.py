@@ -6,7 +6,8 @@
 * ``residual_x`` / ``residual_z`` and ``x_mean_fn`` / ``z_mean_fn`` follow filterpy's signatures but are called once on
   whole arrays (they must broadcast), which lets angle components be wrapped and averaged on the circle.
 * ``constrain`` is applied to every sigma point and to the estimate (the tracker clips joint limits and wraps angles
-  there: the "clipped sigma points" constrained UKF of Kandepu, Foss & Imsland 2008).
+  there: the "clipped sigma points" constrained UKF of Kandepu, Foss & Imsland 2008); ``constrain_x``, when given,
+  replaces it for the estimate alone (the tracker's also stops the rates that push a joint into its limit).
 * Numerics: after every step P is symmetrized, gets ``jitter * I`` and is checked by a Cholesky factorization.  With
   ``repair`` a failed factorization floors the eigenvalues (of P, or of an indefinite innovation covariance S) and is
   counted in ``repairs``; without it, or when the repair fails too, or on a non-finite state, :class:`NumericalError`
@@ -16,6 +17,11 @@
   K = X M D^T R^-1, K S K^T = X C G M X^T and the NIS is nu^T R^-1 nu - b^T M b with b = D^T R^-1 nu, so only an
   N x N system is solved instead of the m x m innovation covariance, and the gain is applied as X (M b) without
   forming the n x m matrix K.
+* ``obs_dims = k``: the measurement depends only on the first k state components (the tracker's positions; its
+  velocities and accelerations enter h not at all).  With the upper Cholesky rows as sigma offsets, the rows k..n-1
+  of the factor are zero in those components, so 2(n - k) sigma points equal the mean there and h is evaluated only
+  on the 2k + 1 distinct ones; the others get the mean's value.  This is exact (the same x and P as evaluating all
+  2n + 1), not an approximation: a third of the measurement cost at n = 3k.
 """
 
 from __future__ import annotations
@@ -57,7 +63,8 @@ class UKF:
 
     def __init__(self, points: MerweSigmaPoints, residual_x: Residual | None = None, x_mean_fn: MeanFn | None = None,
                  residual_z: Residual | None = None, z_mean_fn: MeanFn | None = None,
-                 constrain: Callable[[F64], F64] | None = None, jitter: float = 0.0, repair: bool = False) -> None:
+                 constrain: Callable[[F64], F64] | None = None, jitter: float = 0.0, repair: bool = False,
+                 obs_dims: int | None = None, constrain_x: Callable[[F64], F64] | None = None) -> None:
         self.points = points
         self.n = points.n
         self.residual_x = residual_x or _subtract
@@ -65,9 +72,14 @@ class UKF:
         self.residual_z = residual_z or _subtract
         self.z_mean_fn = z_mean_fn or _mean
         self.constrain = constrain
+        self.constrain_x = constrain_x or constrain
         self.jitter = float(jitter)
         self.repair = bool(repair)
         self.repairs = 0
+        if obs_dims is not None and not 0 < int(obs_dims) <= points.n:
+            raise ObservationError(f"obs_dims must be in [1, {points.n}], got {obs_dims}")
+        self.obs_dims = None if obs_dims is None else int(obs_dims)
+        self.hx_evaluations = 0
         self.x = np.zeros(self.n)
         self.P = np.eye(self.n)
 
@@ -78,12 +90,15 @@ class UKF:
         P = np.array(P, dtype=float)
         if x.shape != (self.n,) or P.shape != (self.n, self.n):
             raise NumericalError(f"reset needs x ({self.n},) and P ({self.n}, {self.n}), got {x.shape}, {P.shape}")
-        self.x = self._constrained(x[None])[0]
+        self.x = self._constrained_x(x)
         self.P = P
         self._check()
 
     def _constrained(self, s: F64) -> F64:
         return s if self.constrain is None else self.constrain(s)
+
+    def _constrained_x(self, x: F64) -> F64:
+        return x if self.constrain_x is None else self.constrain_x(x[None])[0]
 
     def _check(self) -> None:
         self.P = 0.5 * (self.P + self.P.T)
@@ -115,7 +130,7 @@ class UKF:
     # ------------------------------------------------------------------ predict
     def predict_linear(self, F: F64, Q: F64) -> None:
         """Exact prediction through a linear model: x = F x, P = F P F^T + Q."""
-        self.x = self._constrained((F @ self.x)[None])[0]
+        self.x = self._constrained_x(F @ self.x)
         self.P = F @ self.P @ F.T + Q
         self._check()
 
@@ -132,6 +147,26 @@ class UKF:
         self._check()
 
     # ------------------------------------------------------------------ update
+    def _measure(self, sig: F64, hx: Callable[[F64], F64], m: int) -> F64:
+        """(N, m) measurements of the sigma points; with ``obs_dims`` only the points that differ from the mean in
+        the observed components are passed to ``hx`` (the rest repeat the mean's row, exactly)."""
+        if self.obs_dims is None:
+            distinct = np.arange(sig.shape[0])
+        else:
+            k = self.obs_dims
+            differ = np.any(sig[1:, :k] != sig[0, :k], axis=1)
+            distinct = np.concatenate([[0], 1 + np.flatnonzero(differ)])
+        y = np.asarray(hx(sig[distinct]), dtype=float)
+        if y.shape != (len(distinct), m):
+            raise ObservationError(f"hx returned {y.shape}, expected ({len(distinct)}, {m})")
+        self.hx_evaluations += len(distinct)
+        if len(distinct) == sig.shape[0]:
+            return y
+        ys = np.empty((sig.shape[0], m))
+        ys[:] = y[0]
+        ys[distinct] = y
+        return ys
+
     def update(self, z: ArrayLike, R: ArrayLike, hx: Callable[[F64], F64], woodbury: bool | None = None
                ) -> UpdateResult:
         """Measurement update with ``z`` (m,), noise ``R`` ((m,) diagonal variances or (m, m)) and ``hx``."""
@@ -141,9 +176,7 @@ class UKF:
         if R.shape not in ((m,), (m, m)):
             raise ObservationError(f"R must be ({m},) or ({m}, {m}) for {m} measurements, got {R.shape}")
         sig = self.sigma_points()
-        ys = np.asarray(hx(sig), dtype=float)
-        if ys.shape != (sig.shape[0], m):
-            raise ObservationError(f"hx returned {ys.shape}, expected ({sig.shape[0]}, {m})")
+        ys = self._measure(sig, hx, m)
         wm, wc = self.points.Wm, self.points.Wc
         zp = self.z_mean_fn(ys, wm)
         dz = self.residual_z(ys, zp)                       # (N, m)
@@ -189,6 +222,6 @@ class UKF:
             nis = float(w @ w)
             dx_gain = K @ nu
         self.P = P_new
-        self.x = self._constrained((self.x + dx_gain)[None])[0]
+        self.x = self._constrained_x(self.x + dx_gain)
         self._check()
         return UpdateResult(nis=nis, m=m, woodbury=use_w, z_pred=zp)
