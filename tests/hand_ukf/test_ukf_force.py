@@ -11,6 +11,7 @@ import pytest
 from hand_msgs_py.profile import builtin_profile, load_profile
 from hand_msgs_py.skeleton import JOINT_INDEX, N_JOINTS, apply_dip_coupling
 from hand_sim.primitives import voxelize
+from hand_sim.rig import default_rig
 from hand_ukf.config import TrackerConfig
 from hand_ukf.errors import ConfigError
 from hand_ukf.force import (ForceConfig, ForceTracker, VirtualForceFitter, make_estimator, oscillating)
@@ -95,7 +96,7 @@ def test_tracker_interface_and_life_cycle() -> None:
     """ForceTracker.step has the UKF tracker's contract: Estimate out, stale stamps ignored, empty cloud flagged."""
     tr = make_estimator(PROFILE, None, "force")
     assert isinstance(tr, ForceTracker)
-    assert isinstance(make_estimator(PROFILE, None, "ukf"), Tracker)
+    assert isinstance(make_estimator(PROFILE, None, "ukf", rig=default_rig()), Tracker)
     t0 = 1_767_225_600_000_000_000
     ests = []
     for k, pip in enumerate((0.0, 5.0, 10.0)):

@@ -33,6 +33,17 @@ N_FRAMES = 6
 
 
 @pytest.fixture(scope="module")
+def rig_param(tmp_path_factory) -> Parameter:
+    """Parameter rig_file naming the simulator's rig (the default observation projects into its cameras)."""
+    from hand_msgs_py.camera import save_rig
+    from hand_sim.rig import default_rig
+
+    path = tmp_path_factory.mktemp("rig") / "rig.yaml"
+    save_rig(default_rig(), path)
+    return Parameter("rig_file", value=str(path))
+
+
+@pytest.fixture(scope="module")
 def bag(tmp_path_factory):
     """A short bag: the profile (latched) and N_FRAMES voxel clouds of motion A."""
     path = tmp_path_factory.mktemp("ukf") / "voxels_bag"
@@ -47,10 +58,10 @@ def bag(tmp_path_factory):
     return path
 
 
-def test_ukf_node_from_bag(rclpy_context, bag) -> None:
+def test_ukf_node_from_bag(rclpy_context, bag, rig_param) -> None:
     ctx = rclpy_context
     ex = SingleThreadedExecutor(context=ctx)
-    node = TrackerNode(context=ctx, parameter_overrides=[Parameter("alpha", value=0.1),
+    node = TrackerNode(context=ctx, parameter_overrides=[Parameter("alpha", value=0.1), rig_param,
                                                          Parameter("profile_timeout", value=10.0)])
     player = __import__("rclpy").create_node("ukf_test_player", context=ctx)
     ex.add_node(node)
@@ -127,13 +138,13 @@ def test_ukf_node_missing_profile_fails_at_start(rclpy_context) -> None:
         node.destroy_node()
 
 
-def test_ukf_node_bad_profile_parameter_and_ranges(rclpy_context) -> None:
+def test_ukf_node_bad_profile_parameter_and_ranges(rclpy_context, rig_param) -> None:
     with pytest.raises(ProfileSourceError, match="no_such_profile.yaml"):
         TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("profile", value="/no_such_profile.yaml")])
     from hand_ukf.errors import ConfigError
     with pytest.raises(ConfigError, match="alpha"):
         TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("alpha", value=2.0)])
-    node = TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("profile", value="child"),
+    node = TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("profile", value="child"), rig_param,
                                                                    Parameter("dof_set", value="thesis")])
     try:
         assert node.tracker is not None and node.tracker.layout.n == 45

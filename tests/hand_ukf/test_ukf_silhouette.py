@@ -36,8 +36,8 @@ def scene():
     return m, masks, np.asarray(res.centres, dtype=float), float(CarveConfig().leaf_size)
 
 
-def _tracker_at_truth(m, centres, size):
-    tr = Tracker(PROFILE, TrackerConfig(observation="silhouette", silhouette_samples=128), RIG)
+def _tracker_at_truth(m, centres, size, **over):
+    tr = Tracker(PROFILE, TrackerConfig(observation="silhouette", silhouette_samples=128, **over), RIG)
     x = tr.layout.from_pose(m.q[FRAME], m.wrist[FRAME])
     tr.obs.set_frame(centres, size, x)
     return tr, x
@@ -55,16 +55,21 @@ def test_ukf_silhouette_surface_voxels_of_a_cube() -> None:
     assert len(surface_voxels(off, 0.002)) == len(pts)
 
 
-def test_ukf_silhouette_hull_silhouettes_match_rendered(scene) -> None:
+@pytest.mark.parametrize("source,width,min_iou", [("voxels", 320, 0.93), ("grid", 240, 0.83)])
+def test_ukf_silhouette_hull_silhouettes_match_rendered(scene, source: str, width: int, min_iou: float) -> None:
+    """The hull re-projected from its 2 mm voxels, or from the 4 mm distance-field cells (the default: fewer points,
+    up to half a cell fatter: a lower IoU, but still nearly all of the input covered), matches the rendered input
+    silhouettes."""
     m, masks, centres, size = scene
-    tr, _ = _tracker_at_truth(m, centres, size)
+    tr, _ = _tracker_at_truth(m, centres, size, silhouette_source=source, silhouette_width=width)
     sil = tr.obs.sil
     assert len(sil.sil) == len(RIG)
     for got, mask in zip(sil.sil, masks):
         ref = cv2.resize(mask, (got.shape[1], got.shape[0]), interpolation=cv2.INTER_AREA) > 127
         g = got > 0
         iou = (ref & g).sum() / (ref | g).sum()
-        assert iou > 0.93, iou
+        assert iou > min_iou, iou
+        assert (ref & g).sum() / ref.sum() > 0.97          # nothing of the hand lost
 
 
 def test_ukf_silhouette_term_small_at_truth_and_grows_with_a_moved_finger(scene) -> None:
@@ -101,9 +106,10 @@ def test_ukf_silhouette_option_runs_in_the_tracker() -> None:
     m = motion_by_name("a", fps=30.0)
     n = 24
     tr = Tracker(PROFILE, TrackerConfig(observation="silhouette"), RIG)
-    base = Tracker(PROFILE, TrackerConfig())
+    base = Tracker(PROFILE, TrackerConfig(observation="ours"))
     assert tr.cfg.silhouette_samples == 0                    # the default: coverage only
-    assert tr.obs.m == base.obs.m + len(RIG) * tr.cfg.silhouette_coverage
+    assert tr.obs.m == tr.obs.n_model + len(RIG) * tr.cfg.silhouette_coverage     # coverage replaces the voxel term
+    assert base.obs.m == base.obs.n_model + base.cfg.voxel_samples and base.obs.n_model == tr.obs.n_model
     errs = []
     for i in range(n):
         cloud = voxelize(PROFILE, m.q[i], m.wrist[i], 0.002)

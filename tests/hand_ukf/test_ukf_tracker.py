@@ -16,9 +16,11 @@ from hand_ukf.tracker import Tracker
 hand_sim = pytest.importorskip("hand_sim")
 from hand_sim.motions import motion_by_name  # noqa: E402
 from hand_sim.primitives import voxelize  # noqa: E402
+from hand_sim.rig import default_rig  # noqa: E402
 
 PROFILE = builtin_profile("user1")
 VOX = 0.002
+RIG = default_rig()    # the default observation (silhouette coverage) projects into these cameras
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +55,7 @@ def test_ukf_distance_field_matches_brute_force() -> None:
 
 def test_ukf_initializes_automatically(clip) -> None:
     m, clouds = clip
-    tr = Tracker(PROFILE, TrackerConfig())
+    tr = Tracker(PROFILE, TrackerConfig(), RIG)
     est = tr.step(0, clouds[0], VOX)
     assert est is not None and tr.initialized
     assert np.linalg.norm(est.wrist[:3] - m.wrist[0, :3]) < 0.015
@@ -62,7 +64,7 @@ def test_ukf_initializes_automatically(clip) -> None:
 
 def test_ukf_converges_from_perturbed_start(clip) -> None:
     m, clouds = clip
-    tr = Tracker(PROFILE, TrackerConfig())
+    tr = Tracker(PROFILE, TrackerConfig(), RIG)
     tr.step(0, clouds[0], VOX)
     lay = tr.layout
     x = lay.from_pose(m.q[0], m.wrist[0])
@@ -87,7 +89,7 @@ def test_ukf_converges_from_perturbed_start(clip) -> None:
 
 def test_ukf_bad_inputs(clip) -> None:
     m, clouds = clip
-    tr = Tracker(PROFILE, TrackerConfig())
+    tr = Tracker(PROFILE, TrackerConfig(), RIG)
     assert tr.step(0, np.zeros((0, 3)), VOX) is None            # nothing to initialize from
     assert tr.step(1, np.zeros((5, 2)), VOX) is None            # wrong shape: counted, ignored
     assert tr.counters.bad_inputs == 1
@@ -125,7 +127,7 @@ def test_ukf_bad_inputs(clip) -> None:
 
 def test_ukf_numerical_failure_reinitializes(clip) -> None:
     m, clouds = clip
-    tr = Tracker(PROFILE, TrackerConfig())
+    tr = Tracker(PROFILE, TrackerConfig(), RIG)
     tr.step(0, clouds[0], VOX)
     tr.ukf.repair = False
     tr.ukf.P = -np.eye(tr.layout.n)                 # corrupt the covariance: the next step must recover

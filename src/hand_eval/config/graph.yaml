@@ -33,7 +33,7 @@
     frequency: 30.0              # Hz, nominal input rate (process model dt)
     sensor_timeout: 0.5          # s without voxels before tracking_ok goes false
     dof_set: default             # default (16 local angles) | thesis (12) | comma list of joint names
-    observation: ours            # ours | thesis observation model
+    observation: silhouette      # silhouette (needs the rig: camera_info + pose topics, or rig_file) | ours | thesis
     model_samples: 240
     voxel_samples: 160
     sigma_model: 0.004

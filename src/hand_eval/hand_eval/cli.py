@@ -259,6 +259,7 @@ def replay(bag: Path, outdir: Path, args: argparse.Namespace,
             raise LaunchError(f"--exec expects NAME=COMMAND, got '{item}'")
         specs.append(NodeSpec(name, shlex.split(cmd)))
     sets = [s for s in REPLAY_OVERRIDES if s.split(".", 1)[0] in nodes]
+    sets += [f"{node}.num_cameras={inp.n_cameras}" for node in ("carver", "tracker") if node in nodes]
     if profile_arg is not None:
         sets += [f"{node}.{param}={profile_arg}" for node, param in PROFILE_PARAMS if node in nodes]
     _node_overrides(specs, sets + list(args.set))

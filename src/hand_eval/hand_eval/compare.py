@@ -138,7 +138,7 @@ def run_estimator(profile: HandProfile, estimator: str, frames: BagFrames, key: 
     """Feed every carved cloud to a fresh estimator core (``ukf`` or ``force``), frame by frame."""
     from hand_ukf.force import make_estimator
 
-    est = make_estimator(profile, tracker_config(model), estimator)
+    est = make_estimator(profile, tracker_config(model), estimator, rig=frames.inp.rig)
     st, qs, ws, ms = [], [], [], []
     statuses: dict[str, int] = {}
     iters: list[int] = []

@@ -17,13 +17,13 @@ hand_ukf_tracker:
     kappa: 0.0
     q_translation: [1.0e-05, 0.001, 0.2]
     q_rotation: [0.0005, 0.05, 5.0]
-    q_joints: [0.001, 0.1, 10.0]
+    q_joints: [0.01, 0.3, 30.0]
     p0_translation: [0.0001, 0.001, 0.01]
     p0_rotation: [0.01, 0.05, 0.5]
     p0_joints: [0.02, 0.1, 1.0]
     jitter: 1.0e-12
     dof_set: default
-    observation: ours
+    observation: silhouette
     model_samples: 240
     min_per_link: 10
     voxel_samples: 160
@@ -37,12 +37,13 @@ hand_ukf_tracker:
     sigma_model: 0.004
     sigma_voxel: 0.004
     thesis_samples: 400
-    silhouette_width: 320      # observation: silhouette (needs rig_file or the camera topics)
+    silhouette_width: 240      # observation: silhouette (needs rig_file or the camera topics)
     silhouette_samples: 0
-    silhouette_coverage: 64
-    silhouette_cap: 6.0
-    sigma_silhouette: 1.0
+    silhouette_coverage: 400
+    silhouette_cap: 100.0
+    sigma_silhouette: 0.5
     silhouette_shrink: 0.5
+    silhouette_source: grid
     nis_window: 30
     nis_threshold: 8.0
     init_min_voxels: 200

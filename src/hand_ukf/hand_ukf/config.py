@@ -40,7 +40,7 @@ class TrackerConfig:
     """Process noise of the wrist position: (position m^2/s, velocity (m/s)^2/s, acceleration (m/s^2)^2/s)."""
     q_rotation: tuple[float, float, float] = (5e-4, 0.05, 5.0)
     """Process noise of roll, pitch, yaw: (rad^2/s, (rad/s)^2/s, (rad/s^2)^2/s)."""
-    q_joints: tuple[float, float, float] = (1e-3, 0.1, 10.0)
+    q_joints: tuple[float, float, float] = (1e-2, 0.3, 30.0)
     """Process noise of the joint angles: (rad^2/s, (rad/s)^2/s, (rad/s^2)^2/s)."""
     p0_translation: tuple[float, float, float] = (1e-4, 1e-3, 1e-2)
     """Initial variance of the wrist position, velocity, acceleration (m^2, (m/s)^2, (m/s^2)^2)."""
@@ -52,16 +52,18 @@ class TrackerConfig:
     """Added to P's diagonal after every step (keeps it strictly PD), [0, 1e-6]."""
     dof_set: str | tuple[str, ...] = "default"
     """``default`` (6 + 16), ``thesis`` (roll/pitch/yaw + 12), ``full`` (6 + 25) or a list of names."""
-    observation: str = "ours"
-    """``ours`` (rationed samples + voxel term), ``thesis`` (the thesis's fixed surface sample, for ablation) or
-    ``silhouette`` (ours + silhouette consistency in every camera; needs the camera rig)."""
+    observation: str = "silhouette"
+    """``silhouette`` (default: rationed model samples against the voxels + silhouette coverage in every camera;
+    needs the camera rig), ``ours`` (rationed samples + the voxel -> model term: voxels only, no rig) or ``thesis``
+    (the thesis's fixed surface sample, for the ablation)."""
     model_samples: int = 240
     """Model surface samples shared out over the links by area, [20, 5000] (the per-link floor, doubled fingertips
     and tip caps add to it: 381 samples with the defaults and the capsule model)."""
     min_per_link: int = 10
     """Samples every link gets at least, [1, 100]."""
     voxel_samples: int = 160
-    """Voxels drawn per frame for the voxel -> model term, [0, 5000] (0 disables it)."""
+    """Voxels drawn per frame for the voxel -> model term of ``ours``, [0, 5000] (0 disables it; ``silhouette``
+    replaces this term by its coverage term)."""
     k_links: int = 3
     """Candidate capsules per drawn voxel (its nearest at the predicted mean), [1, 24]."""
     grid_cell: float = 0.004
@@ -83,20 +85,24 @@ class TrackerConfig:
     """m. Measurement noise std of one voxel distance, (0, 0.1]."""
     thesis_samples: int = 400
     """Samples of the thesis observation (400 with the calibrated model, thesis Sec. 4.5.2), [20, 5000]."""
-    silhouette_width: int = 320
+    silhouette_width: int = 240
     """px. Width of the downsampled silhouette images of the ``silhouette`` observation, [16, 4096]."""
     silhouette_samples: int = 0
     """Model samples (an even subset of the model term's) projected into every camera, [0, 5000] (0 disables
     the model -> silhouette part)."""
-    silhouette_coverage: int = 64
+    silhouette_coverage: int = 400
     """Silhouette pixels per camera per frame that a projected capsule must cover, [0, 1000] (0 disables)."""
-    silhouette_cap: float = 6.0
-    """px. Soft cap of the silhouette distances, [0.5, 100]."""
-    sigma_silhouette: float = 1.0
+    silhouette_cap: float = 100.0
+    """px. Soft cap of the silhouette distances, [0.5, 1000].  Large by default: a silhouette pixel far from every
+    capsule is a finger the model has not followed, and a capped distance would have no gradient to pull it back."""
+    sigma_silhouette: float = 0.5
     """px. Measurement noise std of one silhouette distance, (0, 100]."""
     silhouette_shrink: float = 0.5
     """Where the silhouette term's model samples sit between the capsule axis (0) and its surface (1), [0, 1]:
     below 1 a calibrated girth that is too big does not push them outside the true silhouettes."""
+    silhouette_source: str = "grid"
+    """What is projected to form the hull's silhouettes: the surface ``voxels`` of the cloud, or the surface cells of
+    the distance field's ``grid`` (``grid_cell``: fewer points, silhouettes up to half a cell fatter)."""
     nis_window: int = 30
     """Frames in the NIS window of the divergence test, [1, 10000]."""
     nis_threshold: float = 8.0
@@ -176,9 +182,11 @@ class TrackerConfig:
         integer("silhouette_width", 16, 4096)
         integer("silhouette_samples", 0, 5000)
         integer("silhouette_coverage", 0, 1000)
-        rng("silhouette_cap", 0.5, 100.0)
+        rng("silhouette_cap", 0.5, 1000.0)
         rng("sigma_silhouette", 0.0, 100.0, lo_open=True)
         rng("silhouette_shrink", 0.0, 1.0)
+        if self.silhouette_source not in ("voxels", "grid"):
+            raise ConfigError("silhouette_source", f"must be 'voxels' or 'grid', got {self.silhouette_source!r}")
         integer("nis_window", 1, 10000)
         rng("nis_threshold", 0.0, 1e6, lo_open=True)
         integer("init_min_voxels", 10, 10_000_000)
@@ -196,7 +204,7 @@ class TrackerConfig:
                                  silhouette_width=self.silhouette_width, silhouette_samples=self.silhouette_samples,
                                  silhouette_coverage=self.silhouette_coverage, silhouette_cap=self.silhouette_cap,
                                  sigma_silhouette=self.sigma_silhouette, silhouette_shrink=self.silhouette_shrink,
-                                 seed=self.seed)
+                                 silhouette_source=self.silhouette_source, seed=self.seed)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "TrackerConfig":

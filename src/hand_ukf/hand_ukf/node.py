@@ -106,7 +106,8 @@ class TrackerNode(Node):
         self._pending_profile: tuple[HandProfile, str] | None = None
         self._rig_subs: list[Any] = []
         self.rig_assembler: RigAssembler | None = None
-        if self.config.observation == "silhouette":
+        self.needs_rig = self.config.observation == "silhouette" and self.estimator == "ukf"
+        if self.needs_rig:
             self._setup_rig()
         self.conversion_errors = 0
         self._last_input_ns = self.get_clock().now().nanoseconds
@@ -177,7 +178,7 @@ class TrackerNode(Node):
 
     # ------------------------------------------------------------------ profile
     def _set_profile(self, profile: HandProfile, source: str) -> None:
-        if self.config.observation == "silhouette" and self.rig is None:
+        if self.needs_rig and self.rig is None:
             self._pending_profile = (profile, source)          # built once the camera rig is complete
             return
         self.tracker = make_estimator(profile, self.config, self.estimator, self.force_config, self.rig)

@@ -21,8 +21,8 @@ voxel 10 mm from the true surface then adds an almost constant value with almost
 
 The voxel distance is looked up in ONE distance field per frame: the cloud is rasterized into an occupancy grid of
 ``grid_cell`` (a cell is occupied when at least half of it is covered by voxels) over the cloud's bounding box plus
-a margin; ``scipy.ndimage.distance_transform_edt`` gives each empty cell centre's distance to the nearest occupied
-one; the field stores ``edt - cell/2`` outside and ``-cell/2`` inside, so its trilinear interpolation
+a margin; an exact Euclidean distance transform (:func:`hand_ukf.kernels.edt`) gives each empty cell centre's
+distance to the nearest occupied one; the field stores ``edt - cell/2`` outside and ``-cell/2`` inside, so its trilinear interpolation
 (``map_coordinates(order=1)``) crosses 0 at the boundary between occupied and empty cells.  Points beyond the grid
 get the distance to the grid box added.
 
@@ -48,6 +48,7 @@ from hand_msgs_py.profile import HandProfile
 from hand_msgs_py.skeleton import FINGERS, KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, THUMB
 
 from .errors import ObservationError
+from .kernels import capsule_distances, edt as edt_grid
 from .silhouette_obs import SilhouetteObservation
 from .state import StateLayout
 
@@ -224,7 +225,7 @@ class DistanceField:
         occ = (count >= need).reshape(self.shape)
         if not occ.any():
             occ = (count > 0).reshape(self.shape)
-        edt = ndimage.distance_transform_edt(~occ, sampling=self.cell)
+        edt = edt_grid(~occ, self.cell)
         self.field = np.where(occ, -0.5 * self.cell, edt - 0.5 * self.cell).astype(np.float64)
         self.occ = occ
 
@@ -272,12 +273,13 @@ class ObservationParams:
     sigma_model: float = 0.004
     sigma_voxel: float = 0.004
     thesis_samples: int = 400
-    silhouette_width: int = 320
+    silhouette_width: int = 240
     silhouette_samples: int = 0
-    silhouette_coverage: int = 64
-    silhouette_cap: float = 6.0
-    sigma_silhouette: float = 1.0
+    silhouette_coverage: int = 400
+    silhouette_cap: float = 100.0
+    sigma_silhouette: float = 0.5
     silhouette_shrink: float = 0.5
+    silhouette_source: str = "grid"
     seed: int = 0
 
 
@@ -302,7 +304,7 @@ class VoxelObservation:
         else:
             self.s_link, self.s_local = capsule_samples(self.caps, params.model_samples, params.min_per_link)
         self._pack_samples()
-        self.use_voxels = not thesis and params.voxel_samples > 0
+        self.use_voxels = params.kind == "ours" and params.voxel_samples > 0
         self.n_model = len(self.s_link)
         self.n_voxel = params.voxel_samples if self.use_voxels else 0
         self.m = self.n_model + self.n_voxel
@@ -386,12 +388,11 @@ class VoxelObservation:
             self._vox = cand[pick]
             d = d[pick]
             k = min(self.p.k_links, d.shape[1])
-            self._cand = np.argpartition(d, k - 1, axis=1)[:, :k]
-            self._cand_ra, self._cand_rb = self.caps.ra[self._cand][None], self.caps.rb[self._cand][None]
-            self._cand_len2 = self._len2[self._cand][None]
+            self._cand = np.ascontiguousarray(np.argpartition(d, k - 1, axis=1)[:, :k])
         if self.sil is not None:
             a, b = self._segments(x_mean[None])
-            self.sil.set_frame(centres, voxel_size, a, b)
+            grid = (self.field.occ, self.field.lo, self.field.cell) if self.p.silhouette_source == "grid" else None
+            self.sil.set_frame(centres, voxel_size, a, b, grid)
 
     def _segments(self, sig: F64) -> tuple[F64, F64]:
         q, w = self.layout.to_pose(sig, self.base_wrist)
@@ -428,9 +429,8 @@ class VoxelObservation:
         pts = self._sample_points()                                        # (N, P, 3)
         out = [self._cap(self.field.outside(pts))]
         if self.use_voxels:
-            ca, cb = a[:, self._cand], b[:, self._cand]                     # (N, M, k, 3)
-            d = self._seg_dist(self._vox[None, :, None, :], ca, cb, self._cand_ra, self._cand_rb, self._cand_len2)
-            out.append(self._cap(d.min(axis=2), self.p.voxel_cap))
+            d = capsule_distances(self._vox, a, b, self.caps.ra, self.caps.rb, self._cand)
+            out.append(self._cap(d, self.p.voxel_cap))
         if self.sil is not None:
             out.append(self.sil.values(self._sil_points(), a, b))
         return np.concatenate(out, axis=1)

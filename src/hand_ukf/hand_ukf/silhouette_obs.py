@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from hand_msgs_py.camera import Camera, Intrinsics, Rig, project_camera_points
 
 from .errors import ObservationError
+from .kernels import coverage_distances
 
 F64 = NDArray[np.float64]
 
@@ -71,13 +72,28 @@ def surface_voxels(centres: F64, voxel_size: float) -> F64:
     return centres[keep]
 
 
-def hull_silhouettes(rig_intr: list[Intrinsics], R: F64, t: F64, centres: F64, voxel_size: float
-                     ) -> list[NDArray[np.uint8]]:
+def grid_surface(occ: NDArray[np.bool_], lo: F64, cell: float) -> F64:
+    """Centres (K, 3) of the occupied cells of a boolean grid (origin ``lo``, cubic ``cell``) that miss at least one
+    of their 6 face neighbours: the grid's surface, far fewer points than the cloud it was rasterized from."""
+    pad = np.pad(occ, 1)
+    inner = occ.copy()
+    for ax in range(3):
+        for sh in (0, 2):
+            sl = [slice(1, -1)] * 3
+            sl[ax] = slice(sh, sh + occ.shape[ax])
+            inner &= pad[tuple(sl)]
+    return lo + (np.argwhere(occ & ~inner) + 0.5) * cell
+
+
+def hull_silhouettes(rig_intr: list[Intrinsics], R: F64, t: F64, centres: F64, voxel_size: float,
+                     surface: bool = False) -> list[NDArray[np.uint8]]:
     """Silhouettes (H, W) uint8 0/1 of a voxel cloud in every camera (optical-frame rotation R (C,3,3), t (C,3)):
     every voxel centre's pixel is set, dilated to the voxel's projected size when it spans more than a pixel, and
-    small holes are closed (3x3 closing)."""
+    small holes are closed (3x3 closing).  ``surface``: the centres are already the cloud's surface."""
     out = []
-    centres = surface_voxels(np.asarray(centres, dtype=float), voxel_size)
+    centres = np.asarray(centres, dtype=float)
+    if not surface:
+        centres = surface_voxels(centres, voxel_size)
     pcs = (centres @ R.reshape(-1, 3).T + t.reshape(-1)).reshape(len(centres), len(R), 3)   # all cameras at once
     for c, intr in enumerate(rig_intr):
         pc = pcs[:, c]
@@ -126,7 +142,6 @@ class SilhouetteObservation:
         self.sil: list[NDArray[np.uint8]] = []
         self._dt: NDArray[np.float32] | None = None
         self._pix = np.zeros((self.C, self.coverage, 2))
-        self._pix32 = self._pix.astype(np.float32)
         self._cand = np.zeros((self.C, self.coverage, self.k), dtype=np.intp)
 
     # ------------------------------------------------------------------ geometry
@@ -156,13 +171,18 @@ class SilhouetteObservation:
         return np.maximum(np.sqrt(dx * dx + dy * dy) - (ra + t * (rb - ra)), 0.0)
 
     # ------------------------------------------------------------------ per frame
-    def set_frame(self, centres: F64, voxel_size: float, a_mean: F64, b_mean: F64) -> None:
+    def set_frame(self, centres: F64, voxel_size: float, a_mean: F64, b_mean: F64,
+                  grid: tuple[NDArray[np.bool_], F64, float] | None = None) -> None:
         """Silhouettes, distance transforms and coverage pixels of this frame; the coverage pixels' candidate
-        capsules are taken from the capsule ends (1, S, 3) at the predicted mean."""
+        capsules are taken from the capsule ends (1, S, 3) at the predicted mean.  ``grid`` (occupancy, origin,
+        cell): project the surface cells of this coarser rasterization of the cloud instead of its voxels."""
         c = np.asarray(centres, dtype=float)
         if c.ndim != 2 or c.shape[1] != 3 or len(c) == 0:
             raise ObservationError(f"voxel centres must be a non-empty (N, 3) array, got {c.shape}")
-        self.sil = hull_silhouettes(self.intr, self.R, self.t, c, voxel_size)
+        if grid is not None:
+            self.sil = hull_silhouettes(self.intr, self.R, self.t, grid_surface(*grid), grid[2], surface=True)
+        else:
+            self.sil = hull_silhouettes(self.intr, self.R, self.t, c, voxel_size)
         if self.n_samples:                                   # the model -> silhouette part needs the distances
             dt = np.full((self.C, self.H, self.W), self.cap * 10, dtype=np.float32)   # pad: far outside
             for i, s in enumerate(self.sil):
@@ -173,14 +193,13 @@ class SilhouetteObservation:
         if self.coverage:
             pix = np.zeros((self.C, self.coverage, 2))
             for i, s in enumerate(self.sil):
-                vv, uu = np.nonzero(s)
-                if len(uu) == 0:
+                on = np.flatnonzero(s)
+                if len(on) == 0:
                     pix[i] = -1e4                                    # nothing to cover: far off, value capped
                     continue
-                sel = self._rng.choice(len(uu), self.coverage, replace=len(uu) < self.coverage)
-                pix[i, :, 0], pix[i, :, 1] = uu[sel], vv[sel]
+                sel = on[self._rng.choice(len(on), self.coverage, replace=len(on) < self.coverage)]
+                pix[i, :, 0], pix[i, :, 1] = sel % s.shape[1], sel // s.shape[1]
             self._pix = pix
-            self._pix32 = pix.astype(np.float32)
             uva, uvb, pra, prb = self._capsules_2d(a_mean, b_mean)      # (C, 1, S, ...)
             d = self._seg2d(pix[:, :, None, :], uva[:, 0, None], uvb[:, 0, None], pra[:, 0, None], prb[:, 0, None])
             self._cand = np.argpartition(d, self.k - 1, axis=2)[:, :, :self.k]          # (C, K, k)
@@ -211,16 +230,10 @@ class SilhouetteObservation:
         if self.coverage:
             uva, uvb, pra, prb = self._capsules_2d(a, b)                            # (C, N, S, ...)
             caps = np.concatenate([uva, uvb, pra[..., None], prb[..., None]], axis=3)   # (C, N, S, 6)
+            cand = self._cand
             if all_caps:
-                g = caps[:, :, None].astype(np.float32)                             # (C, N, 1, S, 6)
-            else:                                                                   # one flat gather
-                s_n = caps.shape[2]
-                flat = ((np.arange(self.C)[:, None, None, None] * n + np.arange(n)[None, :, None, None]) * s_n
-                        + self._cand[:, None])                                      # (C, N, K, k)
-                g = caps.astype(np.float32).reshape(-1, 6)[flat]                    # (C, N, K, k, 6)
-            d = self._seg2d(self._pix32[:, None, :, None, :], g[..., 0:2], g[..., 2:4], g[..., 4],
-                            g[..., 5]).min(axis=3)                                  # (C, N, K)
-            out.append(d.transpose(1, 0, 2).reshape(n, -1).astype(np.float64))
+                cand = np.broadcast_to(np.arange(caps.shape[2]), (self.C, self.coverage, caps.shape[2]))
+            out.append(coverage_distances(self._pix, caps, np.ascontiguousarray(cand)))
         v = np.concatenate(out, axis=1)
         return self.cap * np.tanh(v / self.cap)
 

@@ -147,56 +147,62 @@ class UKF:
         self._check()
 
     # ------------------------------------------------------------------ update
-    def _measure(self, sig: F64, hx: Callable[[F64], F64], m: int) -> F64:
-        """(N, m) measurements of the sigma points; with ``obs_dims`` only the points that differ from the mean in
-        the observed components are passed to ``hx`` (the rest repeat the mean's row, exactly)."""
+    def _measure(self, sig: F64, hx: Callable[[F64], F64], m: int) -> tuple[F64, NDArray[np.intp]]:
+        """Measurements of the distinct sigma points (D, m) and each sigma point's row among them (N,).
+
+        Without ``obs_dims`` every point is distinct; with it, only the points that differ from the mean in the
+        observed components are passed to ``hx`` and the rest map to the mean's row (exactly its value)."""
         if self.obs_dims is None:
             distinct = np.arange(sig.shape[0])
+            rep = distinct
         else:
             k = self.obs_dims
             differ = np.any(sig[1:, :k] != sig[0, :k], axis=1)
             distinct = np.concatenate([[0], 1 + np.flatnonzero(differ)])
+            rep = np.zeros(sig.shape[0], dtype=np.intp)
+            rep[distinct] = np.arange(len(distinct))
         y = np.asarray(hx(sig[distinct]), dtype=float)
         if y.shape != (len(distinct), m):
             raise ObservationError(f"hx returned {y.shape}, expected ({len(distinct)}, {m})")
         self.hx_evaluations += len(distinct)
-        if len(distinct) == sig.shape[0]:
-            return y
-        ys = np.empty((sig.shape[0], m))
-        ys[:] = y[0]
-        ys[distinct] = y
-        return ys
+        return y, rep
 
     def update(self, z: ArrayLike, R: ArrayLike, hx: Callable[[F64], F64], woodbury: bool | None = None
                ) -> UpdateResult:
-        """Measurement update with ``z`` (m,), noise ``R`` ((m,) diagonal variances or (m, m)) and ``hx``."""
+        """Measurement update with ``z`` (m,), noise ``R`` ((m,) diagonal variances or (m, m)) and ``hx``.
+
+        Sums over sigma points that share a measurement row (see ``obs_dims``) are taken once per distinct row with
+        the summed weights, so the m-sized products cost D, not N, rows."""
         z = np.asarray(z, dtype=float).reshape(-1)
         R = np.asarray(R, dtype=float)
         m = z.size
         if R.shape not in ((m,), (m, m)):
             raise ObservationError(f"R must be ({m},) or ({m}, {m}) for {m} measurements, got {R.shape}")
         sig = self.sigma_points()
-        ys = self._measure(sig, hx, m)
+        y, rep = self._measure(sig, hx, m)
+        n_sig = sig.shape[0]
         wm, wc = self.points.Wm, self.points.Wc
-        zp = self.z_mean_fn(ys, wm)
-        dz = self.residual_z(ys, zp)                       # (N, m)
+        wm_d = np.bincount(rep, wm, minlength=len(y))
+        wc_d = np.bincount(rep, wc, minlength=len(y))
+        zp = self.z_mean_fn(y, wm_d)
+        dz = self.residual_z(y, zp)                        # (D, m): one row per distinct measurement
         dx = self.residual_x(sig, self.x)                  # (N, n)
         nu = self.residual_z(z, zp)
         diag = R.ndim == 1
-        use_w = (diag and m > sig.shape[0]) if woodbury is None else (woodbury and diag)
+        use_w = (diag and m > n_sig) if woodbury is None else (woodbury and diag)
         dx_gain = None
         if use_w:
             rinv = 1.0 / R
-            dr = dz * rinv                                 # rows: D^T R^-1 (N, m)
-            G = dr @ dz.T                                  # (N, N)
+            dr = dz * rinv                                 # rows: D^T R^-1 (D, m)
+            G = (dr @ dz.T)[np.ix_(rep, rep)]              # (N, N)
             Cg = wc[:, None] * G
             try:
-                M = np.linalg.solve(np.eye(sig.shape[0]) + Cg, np.diag(wc))
+                M = np.linalg.solve(np.eye(n_sig) + Cg, np.diag(wc))
             except np.linalg.LinAlgError:
                 M = None
             if M is not None and np.all(np.isfinite(M)):
                 M = 0.5 * (M + M.T)
-                b = dr @ nu                                # D^T R^-1 nu (N,)
+                b = (dr @ nu)[rep]                         # D^T R^-1 nu (N,)
                 Mb = M @ b
                 dx_gain = dx.T @ Mb                        # K nu without forming the n x m gain
                 P_new = self.P - dx.T @ ((Cg @ M) @ dx)
@@ -204,8 +210,8 @@ class UKF:
             else:
                 use_w = False                              # singular N x N system: take the dense path
         if dx_gain is None:
-            S = (dz.T * wc) @ dz + (np.diag(R) if diag else R)
-            Pxz = (dx.T * wc) @ dz
+            S = (dz.T * wc_d) @ dz + (np.diag(R) if diag else R)
+            Pxz = (dx.T * wc) @ dz[rep]
             try:
                 cf = np.linalg.cholesky(S)
             except np.linalg.LinAlgError as exc:

@@ -1,0 +1,150 @@
+"""Compiled inner loops of the observation (numba, single-threaded, cached on disk after the first call).
+
+The observation's cost is a min over a few candidate capsules of a point-to-tapered-segment distance, for every
+sigma point x every drawn pixel or voxel.  In numpy that is a chain of (N, M, k, 3)-sized temporaries; here each
+distance is computed once in registers.  Both kernels agree with the numpy expressions they replace
+(:meth:`hand_ukf.silhouette_obs.SilhouetteObservation._seg2d`, :meth:`hand_ukf.observation.VoxelObservation._seg_dist`)
+to float rounding, which the tests check.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+F64 = NDArray[np.float64]
+
+
+@njit(cache=True, fastmath=False)
+def coverage_distances(pix: F64, caps: F64, cand: NDArray[np.intp]) -> F64:
+    """2D distance of every coverage pixel to the nearest of its candidate capsules minus the projected radius,
+    0 inside.
+
+    pix (C, K, 2) pixels per camera; caps (C, N, S, 6) projected capsules per camera and sigma point
+    [u_a, v_a, u_b, v_b, r_a, r_b]; cand (C, K, k) capsule indices per pixel -> (N, C * K), camera-major per row.
+    """
+    n_cam, n_pix = pix.shape[0], pix.shape[1]
+    n_sig = caps.shape[1]
+    k = cand.shape[2]
+    out = np.empty((n_sig, n_cam * n_pix))
+    for c in range(n_cam):
+        for s in range(n_sig):
+            for p in range(n_pix):
+                px, py = pix[c, p, 0], pix[c, p, 1]
+                best = 1e30
+                for j in range(k):
+                    g = caps[c, s, cand[c, p, j]]
+                    abx, aby = g[2] - g[0], g[3] - g[1]
+                    wx, wy = px - g[0], py - g[1]
+                    den = abx * abx + aby * aby
+                    t = (wx * abx + wy * aby) / max(den, 1e-9)
+                    t = min(max(t, 0.0), 1.0)
+                    dx, dy = wx - t * abx, wy - t * aby
+                    d = np.sqrt(dx * dx + dy * dy) - (g[4] + t * (g[5] - g[4]))
+                    if d < best:
+                        best = d
+                out[s, c * n_pix + p] = max(best, 0.0)
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def capsule_distances(vox: F64, a: F64, b: F64, ra: F64, rb: F64, cand: NDArray[np.intp]) -> F64:
+    """3D distance of every drawn voxel to the nearest of its candidate capsules minus the tapered radius, 0 inside.
+
+    vox (M, 3); a, b (N, S, 3) capsule ends per sigma point; ra, rb (S,) radii; cand (M, k) -> (N, M).
+    """
+    n_sig, n_vox, k = a.shape[0], vox.shape[0], cand.shape[1]
+    out = np.empty((n_sig, n_vox))
+    for s in range(n_sig):
+        for m in range(n_vox):
+            vx, vy, vz = vox[m, 0], vox[m, 1], vox[m, 2]
+            best = 1e30
+            for j in range(k):
+                i = cand[m, j]
+                ax, ay, az = a[s, i, 0], a[s, i, 1], a[s, i, 2]
+                abx, aby, abz = b[s, i, 0] - ax, b[s, i, 1] - ay, b[s, i, 2] - az
+                wx, wy, wz = vx - ax, vy - ay, vz - az
+                den = abx * abx + aby * aby + abz * abz
+                t = (wx * abx + wy * aby + wz * abz) / max(den, 1e-12)
+                t = min(max(t, 0.0), 1.0)
+                dx, dy, dz = wx - t * abx, wy - t * aby, wz - t * abz
+                d = np.sqrt(dx * dx + dy * dy + dz * dz) - (ra[i] + t * (rb[i] - ra[i]))
+                if d < best:
+                    best = d
+            out[s, m] = max(best, 0.0)
+    return out
+
+
+_FAR = 1e20
+
+
+@njit(cache=True)
+def _edt_line(f: F64, d: F64, v: NDArray[np.intp], z: F64) -> None:
+    """1D squared distance transform of the sampled function ``f`` into ``d`` (Felzenszwalb & Huttenlocher 2012:
+    the lower envelope of the parabolas rooted at every sample)."""
+    n = f.shape[0]
+    k = 0
+    v[0] = 0
+    z[0] = -_FAR
+    z[1] = _FAR
+    for q in range(1, n):
+        p = v[k]
+        s = ((f[q] + q * q) - (f[p] + p * p)) / (2.0 * (q - p))
+        while s <= z[k]:                         # z[0] = -_FAR: f holds 0 or _FAR, so s > -_FAR / 2 always
+            k -= 1
+            p = v[k]
+            s = ((f[q] + q * q) - (f[p] + p * p)) / (2.0 * (q - p))
+        k += 1
+        v[k] = q
+        z[k] = s
+        z[k + 1] = _FAR
+    k = 0
+    for q in range(n):
+        while z[k + 1] < q:
+            k += 1
+        p = v[k]
+        d[q] = (q - p) * (q - p) + f[p]
+
+
+@njit(cache=True)
+def edt(empty: NDArray[np.bool_], cell: float) -> F64:
+    """Euclidean distance (cubic cells of ``cell``) from every cell to the nearest non-``empty`` cell, 0 on those:
+    scipy.ndimage.distance_transform_edt(empty, sampling=cell) in three separable passes, linear in the cells."""
+    nx, ny, nz = empty.shape
+    g = np.empty((nx, ny, nz))
+    for i in range(nx):
+        for j in range(ny):
+            for k in range(nz):
+                g[i, j, k] = _FAR if empty[i, j, k] else 0.0
+    m = max(nx, ny, nz)
+    f = np.empty(m)
+    d = np.empty(m)
+    v = np.empty(m, dtype=np.intp)
+    z = np.empty(m + 1)
+    for i in range(nx):
+        for j in range(ny):
+            for k in range(nz):
+                f[k] = g[i, j, k]
+            _edt_line(f[:nz], d[:nz], v, z)
+            for k in range(nz):
+                g[i, j, k] = d[k]
+    for i in range(nx):
+        for k in range(nz):
+            for j in range(ny):
+                f[j] = g[i, j, k]
+            _edt_line(f[:ny], d[:ny], v, z)
+            for j in range(ny):
+                g[i, j, k] = d[j]
+    for j in range(ny):
+        for k in range(nz):
+            for i in range(nx):
+                f[i] = g[i, j, k]
+            _edt_line(f[:nx], d[:nx], v, z)
+            for i in range(nx):
+                g[i, j, k] = d[i]
+    for i in range(nx):
+        for j in range(ny):
+            for k in range(nz):
+                g[i, j, k] = np.sqrt(g[i, j, k]) * cell if g[i, j, k] < 0.5 * _FAR else _FAR
+    return g
