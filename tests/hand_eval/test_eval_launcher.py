@@ -214,8 +214,9 @@ def test_real_graph_starts_and_stops_cleanly() -> None:
 
     th = threading.Thread(target=reader, daemon=True)
     th.start()
-    up = ("]: carving ", "]: tracking with profile", "]: retargeting to")
-    ok = wait_for(lambda: all(any(u in ln for ln in lines) for u in up), 60.0)
+    up = ("]: carving ", ("]: tracking with profile", "waiting for the camera rig"), "]: retargeting to")
+    ok = wait_for(lambda: all(any(any(x in ln for x in ((u,) if isinstance(u, str) else u)) for ln in lines)
+                              for u in up), 60.0)
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=20)

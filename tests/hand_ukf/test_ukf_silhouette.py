@@ -163,6 +163,11 @@ def test_ukf_silhouette_node_rig_file_and_topics(rclpy_context, tmp_path) -> Non
     vox = player.create_publisher(PointCloud2, contract.VOXELS_TOPIC, contract.reliable_qos())
     try:
         assert node.tracker is None                              # waits for the rig
+        node.profile_timeout = 0.2
+        node.wait_for_profile(ex)                                # profile known, rig missing: waits, does not fail
+        assert node.tracker is None and "cam0 camera_info" in node._last_status
+        node._on_voxels(voxels_to_pointcloud2(np.zeros((300, 3)), 0.002, contract.WORLD_FRAME, 1))
+        assert node.inputs_before_tracker == 1
         for i, cam in enumerate(RIG.cameras):
             pose[i].publish(matrix_to_transform_stamped(cam.T_world_cam, contract.WORLD_FRAME, cam.frame_id))
         for p in info + [vox]:

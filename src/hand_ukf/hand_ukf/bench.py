@@ -3,16 +3,18 @@
 Data: hand_sim's motions A, B, C and the random motion of user1 (30 fps), rendered by hand_sim's
 SilhouetteRenderer on the default 8-camera rig and carved by hand_carver's octree carver (2 mm leaves) -- the same
 pipeline the simulator bags feed through the graph.  Also: motion A with the ``mild`` silhouette noise, and motion A
-of the ``child`` profile.
+of the ``child`` profile (tracked with the child's own hand_calib profile).
 
 Model: the profile hand_calib made from the calibration motion when hand_calib offers one; otherwise the TRUE
 profile, which the output then says on its first line and in the JSON (``model``).
 
-Runs: our observation at the default DOF set (timing + errors), the thesis's observation (ablation), ours plus the
-silhouette-consistency term (``observation: silhouette`` with the simulator's rig) on the same carved clips, the thesis's
-15-parameter set, ours on the TRUE hand volume (hand_sim's voxelizer: what the tracker does when the input is not an
-inflated visual hull) with the calibrated and with the true profile, and the same filter through filterpy's
-UnscentedKalmanFilter / MerweScaledSigmaPoints (per-sigma-point fx/hx, measured on the same frames in the same run).
+Runs: the default tracker (``observation: silhouette``: rationed model samples against the voxels plus silhouette
+coverage in the simulator's cameras) at the default DOF set (timing + errors); the ablation on the same carved clips:
+the thesis's observation, and ``ours`` (the voxels-only observation: rationed samples + the voxel -> model term, no
+rig); the thesis's 15-parameter set; the default on the TRUE hand volume (hand_sim's voxelizer: what the tracker does
+when the input is not an inflated visual hull) with the calibrated and with the true profile; and the same filter
+through filterpy's UnscentedKalmanFilter / MerweScaledSigmaPoints (per-sigma-point fx/hx, measured on the same frames in
+the same run).
 Errors are over the estimated local joints after the first second.  Prints a table, then one JSON line.
 """
 
@@ -109,13 +111,14 @@ def track(clip: Clip, profile: HandProfile, config: TrackerConfig, warmup_s: flo
             "resets": tr.counters.resets, "n_state": tr.layout.n, "n_obs": tr.obs.m}
 
 
-def filterpy_ratio(clip: Clip, profile: HandProfile, config: TrackerConfig, frames: int) -> tuple[float, float]:
+def filterpy_ratio(clip: Clip, profile: HandProfile, config: TrackerConfig, frames: int, rig: Rig | None = None
+                   ) -> tuple[float, float]:
     """(our ms/frame, filterpy ms/frame) on the same frames: same model, noise, sigma points and observation."""
     from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
     from .process import transition_matrix
 
-    ours = Tracker(profile, config)
+    ours = Tracker(profile, config, rig)
     ours.step(int(clip.t[0] * 1e9), clip.clouds[0], clip.voxel_size)
     lay, obs = ours.layout, ours.obs
     ref = UnscentedKalmanFilter(
@@ -177,58 +180,61 @@ def main(argv: list[str] | None = None) -> None:
     true1 = builtin_profile("user1")
     model, model_note = calibrated_profile(true1)
     print(f"# model: {model_note}")
-    cfg = TrackerConfig()
-    clips = [simulate(true1, mo, frames=args.frames) for mo in args.motions.split(",")]
-    rows = []
-    ours = [track(c, model, cfg) for c in clips]
-    thesis_obs = [track(c, model, TrackerConfig(observation="thesis")) for c in clips]
     from hand_sim.rig import default_rig
     rig = default_rig()
-    sil = [track(c, model, TrackerConfig(observation="silhouette"), rig=rig) for c in clips]
-    thesis_dof = [track(c, model, TrackerConfig(dof_set="thesis")) for c in clips[:1]]
-    noisy = [track(simulate(true1, "a", "mild", frames=args.frames), model, cfg)]
+    cfg = TrackerConfig()
+    motions = args.motions.split(",")
+    clips = [simulate(true1, mo, frames=args.frames) for mo in motions]
+    ours = [track(c, model, cfg, rig=rig) for c in clips]
+    thesis_obs = [track(c, model, TrackerConfig(observation="thesis")) for c in clips]
+    voxel_obs = [track(c, model, TrackerConfig(observation="ours")) for c in clips]
+    thesis_dof = [track(c, model, TrackerConfig(dof_set="thesis"), rig=rig) for c in clips[:1]]
+    noisy = [track(simulate(true1, "a", "mild", frames=args.frames), model, cfg, rig=rig)]
     child_p = builtin_profile("child")
-    child = [track(simulate(child_p, "a", frames=args.frames), child_p, cfg)]
-    exact_clips = [true_volume(true1, mo, frames=args.frames) for mo in args.motions.split(",")]
-    exact = [track(c, model, cfg) for c in exact_clips]
-    exact_true = [track(c, true1, cfg) for c in exact_clips]
+    child_model, child_note = calibrated_profile(child_p)
+    print(f"# child model: {child_note}")
+    child = [track(simulate(child_p, "a", frames=args.frames), child_model, cfg, rig=rig)]
+    exact_clips = [true_volume(true1, mo, frames=args.frames) for mo in motions]
+    exact = [track(c, model, cfg, rig=rig) for c in exact_clips]
+    exact_true = [track(c, true1, cfg, rig=rig) for c in exact_clips]
     exact_true_thesis = [track(c, true1, TrackerConfig(observation="thesis")) for c in exact_clips]
-    ms_ours, ms_ref = filterpy_ratio(clips[0], model, cfg, args.filterpy_frames)
-    for label, runs in (("ours default", ours), ("thesis observation", thesis_obs), ("thesis 15-DOF (A)", thesis_dof),
-                        ("ours, mild noise (A)", noisy), ("ours, child (A)", child),
-                        ("ours, true volume", exact), ("true volume+true model", exact_true),
-                        ("same, thesis observation", exact_true_thesis), ("silhouette observation", sil)):
-        s = _stats(runs)
-        rows.append((label, runs[0]["n_state"], runs[0]["n_obs"], s))
-    print(f"{'run':<24}{'n':>4}{'m':>5}{'ms med':>8}{'ms p95':>8}{'MAE':>7}{'p95':>7}{'rot':>7}{'tr mm':>7}"
+    ms_ours, ms_ref = filterpy_ratio(clips[0], model, cfg, args.filterpy_frames, rig)
+    rows = []
+    for label, runs in (("default (silhouette)", ours), ("thesis observation", thesis_obs),
+                        ("voxels-only (ours)", voxel_obs), ("thesis 15-DOF (A)", thesis_dof),
+                        ("default, mild noise (A)", noisy), ("default, child (A)", child),
+                        ("default, true volume", exact), ("true volume+true model", exact_true),
+                        ("same, thesis observation", exact_true_thesis)):
+        rows.append((label, runs[0]["n_state"], runs[0]["n_obs"], _stats(runs)))
+    print(f"{'run':<26}{'n':>4}{'m':>6}{'ms med':>8}{'ms p95':>8}{'MAE':>7}{'p95':>7}{'rot':>7}{'tr mm':>7}"
           f"{'resets':>7}")
     for label, n, m, s in rows:
-        print(f"{label:<24}{n:>4}{m:>5}{s['ms_med']:>8.1f}{s['ms_p95']:>8.1f}{s['mae']:>7.2f}{s['p95']:>7.2f}"
+        print(f"{label:<26}{n:>4}{m:>6}{s['ms_med']:>8.1f}{s['ms_p95']:>8.1f}{s['mae']:>7.2f}{s['p95']:>7.2f}"
               f"{s['rot']:>7.2f}{s['trans']:>7.2f}{s['resets']:>7d}")
-    print(f"per motion (ours): " + ", ".join(f"{c.name} MAE {np.mean(r['jerr']):.2f}" for c, r in zip(clips, ours)))
-    print(f"per motion (silhouette): " + ", ".join(f"{c.name} MAE {np.mean(r['jerr']):.2f}"
-                                                   for c, r in zip(clips, sil)))
+    for label, runs in (("default", ours), ("voxels-only", voxel_obs), ("thesis observation", thesis_obs)):
+        print(f"per motion ({label}): " + ", ".join(f"{c.name} MAE {np.mean(r['jerr']):.2f}"
+                                                     for c, r in zip(clips, runs)))
     print(f"filterpy comparison ({args.filterpy_frames} frames of {clips[0].name}): ours {ms_ours:.1f} ms/frame, "
           f"filterpy {ms_ref:.1f} ms/frame; carve (hand_carver, not in the tracker time) {clips[0].carve_ms:.1f} ms")
-    s, st, sd, sn, sc, sv, sx, sxt, ss = (r[3] for r in rows)
+    s, st, so, sd, sn, sc, sv, sx, sxt = (r[3] for r in rows)
     out = {"update_ms_median": round(s["ms_med"], 2), "update_ms_p95": round(s["ms_p95"], 2),
            "speedup_vs_filterpy": round(ms_ref / ms_ours, 2), "n_state": rows[0][1], "n_obs": rows[0][2],
            "joint_mae_deg": round(s["mae"], 3), "joint_p95_deg": round(s["p95"], 3),
            "rot_mae_deg": round(s["rot"], 3), "trans_mae_mm": round(s["trans"], 3), "resets": s["resets"],
            "joint_mae_deg_noisy": round(sn["mae"], 3), "joint_mae_deg_thesis_obs": round(st["mae"], 3),
-           "thesis_dof_ms_median": round(sd["ms_med"], 2), "thesis_dof_joint_mae_deg": round(sd["mae"], 3),
-           "child_joint_mae_deg": round(sc["mae"], 3), "true_volume_joint_mae_deg": round(sv["mae"], 3),
-           "true_volume_joint_p95_deg": round(sv["p95"], 3), "true_volume_rot_mae_deg": round(sv["rot"], 3),
-           "true_volume_trans_mae_mm": round(sv["trans"], 3),
+           "joint_p95_deg_thesis_obs": round(st["p95"], 3),
+           "joint_mae_deg_voxel_obs": round(so["mae"], 3), "joint_p95_deg_voxel_obs": round(so["p95"], 3),
+           "update_ms_median_voxel_obs": round(so["ms_med"], 2),
+           "thesis_dof_ms_median": round(sd["ms_med"], 2), "thesis_dof_ms_p95": round(sd["ms_p95"], 2),
+           "thesis_dof_joint_mae_deg": round(sd["mae"], 3),
+           "child_joint_mae_deg": round(sc["mae"], 3), "child_joint_p95_deg": round(sc["p95"], 3),
+           "child_rot_mae_deg": round(sc["rot"], 3), "child_trans_mae_mm": round(sc["trans"], 3),
+           "true_volume_joint_mae_deg": round(sv["mae"], 3),
            "true_volume_true_model_joint_mae_deg": round(sx["mae"], 3),
            "true_volume_true_model_joint_p95_deg": round(sx["p95"], 3),
            "true_volume_true_model_rot_mae_deg": round(sx["rot"], 3),
            "true_volume_true_model_trans_mae_mm": round(sx["trans"], 3),
-           "true_volume_true_model_joint_mae_deg_thesis_obs": round(sxt["mae"], 3),
-           "joint_mae_deg_silhouette": round(ss["mae"], 3), "joint_p95_deg_silhouette": round(ss["p95"], 3),
-           "rot_mae_deg_silhouette": round(ss["rot"], 3), "trans_mae_mm_silhouette": round(ss["trans"], 3),
-           "resets_silhouette": ss["resets"], "update_ms_median_silhouette": round(ss["ms_med"], 2),
-           "update_ms_p95_silhouette": round(ss["ms_p95"], 2), "n_obs_silhouette": rows[-1][2], "model": model_note}
+           "true_volume_true_model_joint_mae_deg_thesis_obs": round(sxt["mae"], 3), "model": model_note}
     print(json.dumps(out))
 
 

@@ -65,7 +65,7 @@ class TrackerConfig:
     """Voxels drawn per frame for the voxel -> model term of ``ours``, [0, 5000] (0 disables it; ``silhouette``
     replaces this term by its coverage term)."""
     k_links: int = 3
-    """Candidate capsules per drawn voxel (its nearest at the predicted mean), [1, 24]."""
+    """Candidate capsules per drawn voxel or silhouette coverage pixel (its nearest at the predicted mean), [1, 24]."""
     grid_cell: float = 0.004
     """m. Cell of the per-frame distance field (at least the voxel size), [0.001, 0.02]."""
     grid_margin: float = 0.012

@@ -110,6 +110,7 @@ class TrackerNode(Node):
         if self.needs_rig:
             self._setup_rig()
         self.conversion_errors = 0
+        self.inputs_before_tracker = 0
         self._last_input_ns = self.get_clock().now().nanoseconds
         self._timed_out = False
         self._last_status = "waiting for voxels"
@@ -205,10 +206,10 @@ class TrackerNode(Node):
             else:
                 executor.spin_once(timeout_sec=0.05)
         if self.tracker is None and self._pending_profile is not None and self.rig_assembler is not None:
-            raise ProfileSourceError(
-                f"observation 'silhouette' has no complete camera rig within {self.profile_timeout:.1f} s (missing: "
-                f"{', '.join(self.rig_assembler.missing)}): set parameter 'rig_file' or publish the cameras' "
-                f"camera_info and latched pose topics")
+            self._last_status = self._rig_wait_message()
+            self.get_logger().warn(f"profile '{self._pending_profile[0].name}' from {self._pending_profile[1]}; "
+                                   f"{self._last_status}")
+            return                                           # cameras may start later: keep waiting, do not fail
         if self.tracker is None:
             raise ProfileSourceError(
                 f"no hand profile within {self.profile_timeout:.1f} s: set parameter 'profile' (a profile YAML path "
@@ -216,11 +217,21 @@ class TrackerNode(Node):
                 f"(transient-local std_msgs/String YAML, e.g. from hand_calib)")
 
     # ------------------------------------------------------------------ input
+    def _rig_wait_message(self) -> str:
+        missing = self.rig_assembler.missing if self.rig_assembler is not None else []
+        return (f"waiting for the camera rig (observation 'silhouette'; missing: {', '.join(missing)}): set "
+                f"parameter 'rig_file' or publish the cameras' camera_info and latched pose topics")
+
     def _on_voxels(self, msg: PointCloud2) -> None:
         self._last_input_ns = self.get_clock().now().nanoseconds
         self._timed_out = False
         if self.tracker is None:
-            self._last_status = "voxels received before any profile"
+            self.inputs_before_tracker += 1
+            if self._pending_profile is not None:
+                self._last_status = self._rig_wait_message()
+                self.get_logger().warn(f"voxels dropped: {self._last_status}", throttle_duration_sec=5.0)
+            else:
+                self._last_status = "voxels received before any profile"
             return
         try:
             centres, sizes = pointcloud2_to_voxels(msg)
@@ -305,7 +316,8 @@ class TrackerNode(Node):
                 "bad_inputs_dropped": str((c.bad_inputs if c else 0) + self.conversion_errors),
                 "predict_only": str(c.predict_only if c else 0),
                 "covariance_repairs": str(self.tracker.ukf.repairs if isinstance(self.tracker, Tracker) else 0),
-                "frames": str(c.frames if c else 0)}
+                "frames": str(c.frames if c else 0),
+                "inputs_dropped_before_tracker": str(self.inputs_before_tracker)}
         st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
         arr.status = [st]
         self.pub_diag.publish(arr)
