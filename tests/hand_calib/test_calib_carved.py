@@ -26,3 +26,6 @@ def test_calib_cli_carves_sample_bag(tmp_path: Path) -> None:
     assert np.abs(err[:, 1:]).mean() < 8.0, err
     assert prof.fit["overlap_mean"] > 0.6
     assert len(prof.surface.points) > 20000
+    # Girths from the hull's inscribed cross-section: within 2 mm of the truth (the outer radius was 1.2-2.6x)
+    girth = np.array([[prof.radii[f][s] - truth.radii[f][s] for s in range(1, 4)] for f in FINGERS]) * 1000.0
+    assert np.abs(girth).mean() < 1.0 and np.abs(girth).max() < 2.5, girth

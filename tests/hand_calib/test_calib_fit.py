@@ -32,6 +32,26 @@ def test_calib_recovers_lengths_with_noise() -> None:
     assert np.abs(kp_true[finger_kp] - kp_est[finger_kp]).max() < 0.006
 
 
+def test_calib_inscribed_radius_of_a_hull_cross_section() -> None:
+    """A round phalanx of radius r: its hull cross-section is the polygon of the cameras' tangent strips (here an
+    octagon, 8 views, and a square, 2 views: corners at 1.08 r and 1.41 r); the estimator gives r back for both
+    (within 1.5 voxels: its 2-98 % percentiles trim the outermost row of a face), the old 90th-percentile outer
+    radius not for the square; too few points are refused."""
+    from hand_calib.errors import CalibInputError
+    from hand_calib.fit import inscribed_radius
+
+    r, h = 0.008, 0.0005
+    g = np.stack(np.meshgrid(np.arange(-0.012, 0.012, h), np.arange(-0.012, 0.012, h)), -1).reshape(-1, 2) + h / 2
+    for views in (8, 2):
+        ang = np.arange(views) * np.pi / views
+        normals = np.stack([np.cos(ang), np.sin(ang)], 1)
+        sec = g[np.all(np.abs(g @ normals.T) <= r, axis=1)]           # the polygon circumscribing the circle
+        assert abs(inscribed_radius(sec, h) - r) < 1.5 * h, views
+    assert np.percentile(np.linalg.norm(sec, axis=1), 90) > r + 1.5 * h   # the old, outer estimate: too big
+    with pytest.raises(CalibInputError, match="cross-section"):
+        inscribed_radius(sec[:2], h)
+
+
 def test_calib_phases_are_detected(synth_user2, calib_user2) -> None:
     res = calib_user2
     mv = res.tracker.moving_frames()

@@ -107,8 +107,8 @@ def test_ukf_silhouette_option_runs_in_the_tracker() -> None:
     n = 24
     tr = Tracker(PROFILE, TrackerConfig(observation="silhouette"), RIG)
     base = Tracker(PROFILE, TrackerConfig(observation="ours"))
-    assert tr.cfg.silhouette_samples == 0                    # the default: coverage only
-    assert tr.obs.m == tr.obs.n_model + len(RIG) * tr.cfg.silhouette_coverage     # coverage replaces the voxel term
+    per_cam = tr.cfg.silhouette_samples + tr.cfg.silhouette_coverage    # model -> silhouette + coverage per camera
+    assert tr.obs.m == tr.obs.n_model + len(RIG) * per_cam                # (they replace the voxel term)
     assert base.obs.m == base.obs.n_model + base.cfg.voxel_samples and base.obs.n_model == tr.obs.n_model
     errs = []
     for i in range(n):

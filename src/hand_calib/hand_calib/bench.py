@@ -12,10 +12,11 @@ For user1, user2, user3 and child (true profiles: ``hand_msgs_py.profile.builtin
   calibrated profile at the true joint angles and wrist pose) into each camera and splatting each as a square of
   its projected voxel size; the input silhouettes are rendered by hand_sim's renderer at the same poses (the bag's
   images are made by the same renderer);
+* the girth radii of the 12 measured finger phalanges against the truth (``girth_mae_mm``, ``girth_max_mm``);
 * wall time per user, carving included.
 
 The last line is a JSON object (finger_link_mae_mm, finger_link_max_mm, metacarpal_mae_mm, and_pct, xor_pct,
-seconds_per_user, plus details).
+girth_mae_mm, seconds_per_user, plus details).
 """
 
 from __future__ import annotations
@@ -128,7 +129,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     rig = default_rig(8)
     rows, per_user = [], {}
-    fin_err, meta_err, ands, xors, secs = [], [], [], [], []
+    fin_err, meta_err, ands, xors, secs, girths = [], [], [], [], [], []
     with tempfile.TemporaryDirectory(prefix="hand_calib_bench_") as td:
         for user in args.users:
             bag, motion = ensure_bag(user, Path(td))
@@ -140,14 +141,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             err = np.array([[1000.0 * (res.profile.links[f][s] - truth.links[f][s]) for s in range(4)]
                             for f in FINGERS])
             a, x = silhouette_scores(res.profile, truth, motion, rig, args.score_frames)
+            girth = np.array([[1000.0 * (res.profile.radii[f][s] - truth.radii[f][s]) for s in range(1, 4)]
+                              for f in FINGERS])                  # the measured phalanx girths (mm)
             per_user[user] = {"finger_link_mae_mm": float(np.abs(err[:, 1:]).mean()),
                               "finger_link_max_mm": float(np.abs(err[:, 1:]).max()),
                               "metacarpal_mae_mm": float(np.abs(err[:, 0]).mean()),
+                              "girth_mae_mm": float(np.abs(girth).mean()), "girth_max_mm": float(np.abs(girth).max()),
                               "bands_pct": bands(err), "and_pct": a, "xor_pct": x, "seconds": dt,
                               "carve_s": info.get("carve_s", 0.0), "frames": res.profile.fit["frames"]}
             rows.append((user, err))
             fin_err.append(err[:, 1:].ravel())
             meta_err.append(err[:, 0])
+            girths.append(girth.ravel())
             ands.append(a)
             xors.append(x)
             secs.append(dt)
@@ -157,12 +162,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{user:7s} {f:7s} " + " ".join(f"{v:8.2f}" for v in e))
     print()
     print(f"{'user':7s} {'fingerMAE':>9s} {'fingerMax':>9s} {'metaMAE':>8s} {'<5mm%':>6s} {'5-10%':>6s} "
-          f"{'>10%':>6s} {'AND%':>6s} {'XOR%':>6s} {'sec':>6s} {'carve_s':>7s}")
+          f"{'>10%':>6s} {'AND%':>6s} {'XOR%':>6s} {'girthMAE':>8s} {'sec':>6s} {'carve_s':>7s}")
     for user, d in per_user.items():
         b = d["bands_pct"]
         print(f"{user:7s} {d['finger_link_mae_mm']:9.2f} {d['finger_link_max_mm']:9.2f} "
               f"{d['metacarpal_mae_mm']:8.2f} {b[0]:6.1f} {b[1]:6.1f} {b[2]:6.1f} {d['and_pct']:6.1f} "
-              f"{d['xor_pct']:6.1f} {d['seconds']:6.1f} {d['carve_s']:7.1f}")
+              f"{d['xor_pct']:6.1f} {d['girth_mae_mm']:8.2f} {d['seconds']:6.1f} {d['carve_s']:7.1f}")
     all_err = np.concatenate([np.concatenate(fin_err), np.concatenate(meta_err)])
     b = bands(all_err)
     print(f"all links: <5 mm {b[0]:.1f}%, 5-10 mm {b[1]:.1f}%, >10 mm {b[2]:.1f}% "
@@ -171,6 +176,8 @@ def main(argv: Sequence[str] | None = None) -> int:
            "finger_link_max_mm": float(np.abs(np.concatenate(fin_err)).max()),
            "metacarpal_mae_mm": float(np.abs(np.concatenate(meta_err)).mean()),
            "and_pct": float(np.mean(ands)), "xor_pct": float(np.mean(xors)),
+           "girth_mae_mm": float(np.abs(np.concatenate(girths)).mean()),
+           "girth_max_mm": float(np.abs(np.concatenate(girths)).max()),
            "seconds_per_user": float(np.mean(secs)), "bands_pct": b, "model": args.model, "rate_hz": args.rate,
            "per_user": per_user}
     print(json.dumps(out, default=float))

@@ -112,6 +112,21 @@ _RING = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
 _TAPER = (1.0, 0.9, 0.8)
 
 
+def inscribed_radius(section: F64, h: float, directions: int = 24) -> float:
+    """Girth radius of a phalanx from the hull's cross-section points (K, 2) around its axis: half the smallest width
+    over ``directions`` directions (2nd to 98th percentile of the projections, plus one voxel ``h``).
+
+    A visual hull's cross-section of a round finger is a polygon circumscribing the true circle: each camera adds
+    a strip tangent to it, so the section's inscribed radius, not its mean or outer radius, is the finger's (the
+    90th-percentile distance from the axis measured 1.2-2.6x the true girth on the sample rig)."""
+    if len(section) < 3:
+        raise CalibInputError("fit_failed", f"a phalanx cross-section has {len(section)} voxels; need at least 3")
+    th = np.linspace(0.0, np.pi, directions, endpoint=False)
+    proj = section @ np.stack([np.cos(th), np.sin(th)])
+    lo, hi = np.percentile(proj, [2.0, 98.0], axis=0)
+    return float(0.5 * (np.min(hi - lo) + h))
+
+
 def _core_points(u_j: F64, u_tip: float, radius: float) -> F64:
     """Rings on the finger's core surface (three round cones of girth ``radius`` tapering 1 : 0.9 : 0.8) in the
     open pose's axis frame; each ring is placed relative to its own segment's joints, so it stays on its link."""
@@ -314,13 +329,11 @@ def fit_finger(fi: FingerInit, hand: HandInit, tracker: PhaseTracker, config: Ca
         return np.mean(d.reshape(K, -1) <= 0.0, axis=1)
 
     rr = res.fun[:-2]
-    # Girth per phalanx from the open hull: 90th percentile distance from the axis (+ half a voxel).
     radii = np.empty(3)
     ub = np.r_[u_j, u_tip]
     for s in range(3):
         m = (mloc[:, 0] > ub[s] + 0.25 * (ub[s + 1] - ub[s])) & (mloc[:, 0] < ub[s + 1] - 0.25 * (ub[s + 1] - ub[s]))
-        rs = np.linalg.norm(mloc[m][:, 1:], axis=1)
-        radii[s] = float(np.percentile(rs, 90)) + 0.5 * h if m.sum() > 5 else fi.radius
+        radii[s] = inscribed_radius(mloc[m][:, 1:], h) if m.sum() > 5 else fi.radius
     # Carving across time: a voxel of the open hull that is really part of the finger stays inside every frame's
     # hull when moved with its link by the fitted pose; one that lands more than a voxel outside in at least two
     # frames is phantom volume of the open hull (a visual hull's bulge), refuted by the other finger orientations.

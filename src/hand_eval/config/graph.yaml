@@ -34,7 +34,7 @@
     sensor_timeout: 0.5          # s without voxels before tracking_ok goes false
     dof_set: default             # default (16 local angles) | thesis (12) | comma list of joint names
     observation: silhouette      # silhouette (needs the rig: camera_info + pose topics, or rig_file) | ours | thesis
-    model_samples: 240
+    model_samples: 100
     voxel_samples: 160
     sigma_model: 0.004
     sigma_voxel: 0.004

@@ -24,7 +24,7 @@ hand_ukf_tracker:
     jitter: 1.0e-12
     dof_set: default
     observation: silhouette
-    model_samples: 240
+    model_samples: 100
     min_per_link: 10
     voxel_samples: 160
     k_links: 3
@@ -37,12 +37,12 @@ hand_ukf_tracker:
     sigma_model: 0.004
     sigma_voxel: 0.004
     thesis_samples: 400
-    silhouette_width: 240      # observation: silhouette (needs rig_file or the camera topics)
-    silhouette_samples: 0
-    silhouette_coverage: 400
+    silhouette_width: 200      # observation: silhouette (needs rig_file or the camera topics)
+    silhouette_samples: 200
+    silhouette_coverage: 250
     silhouette_cap: 100.0
     sigma_silhouette: 0.5
-    silhouette_shrink: 0.5
+    silhouette_shrink: 1.0
     silhouette_source: grid
     nis_window: 30
     nis_threshold: 8.0

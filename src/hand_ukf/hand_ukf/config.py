@@ -56,9 +56,9 @@ class TrackerConfig:
     """``silhouette`` (default: rationed model samples against the voxels + silhouette coverage in every camera;
     needs the camera rig), ``ours`` (rationed samples + the voxel -> model term: voxels only, no rig) or ``thesis``
     (the thesis's fixed surface sample, for the ablation)."""
-    model_samples: int = 240
+    model_samples: int = 100
     """Model surface samples shared out over the links by area, [20, 5000] (the per-link floor, doubled fingertips
-    and tip caps add to it: 381 samples with the defaults and the capsule model)."""
+    and tip caps add to it: 310 samples with the defaults and the capsule model)."""
     min_per_link: int = 10
     """Samples every link gets at least, [1, 100]."""
     voxel_samples: int = 160
@@ -85,19 +85,19 @@ class TrackerConfig:
     """m. Measurement noise std of one voxel distance, (0, 0.1]."""
     thesis_samples: int = 400
     """Samples of the thesis observation (400 with the calibrated model, thesis Sec. 4.5.2), [20, 5000]."""
-    silhouette_width: int = 240
+    silhouette_width: int = 200
     """px. Width of the downsampled silhouette images of the ``silhouette`` observation, [16, 4096]."""
-    silhouette_samples: int = 0
+    silhouette_samples: int = 200
     """Model samples (an even subset of the model term's) projected into every camera, [0, 5000] (0 disables
     the model -> silhouette part)."""
-    silhouette_coverage: int = 400
+    silhouette_coverage: int = 250
     """Silhouette pixels per camera per frame that a projected capsule must cover, [0, 1000] (0 disables)."""
     silhouette_cap: float = 100.0
     """px. Soft cap of the silhouette distances, [0.5, 1000].  Large by default: a silhouette pixel far from every
     capsule is a finger the model has not followed, and a capped distance would have no gradient to pull it back."""
     sigma_silhouette: float = 0.5
     """px. Measurement noise std of one silhouette distance, (0, 100]."""
-    silhouette_shrink: float = 0.5
+    silhouette_shrink: float = 1.0
     """Where the silhouette term's model samples sit between the capsule axis (0) and its surface (1), [0, 1]:
     below 1 a calibrated girth that is too big does not push them outside the true silhouettes."""
     silhouette_source: str = "grid"

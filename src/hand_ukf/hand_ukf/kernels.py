@@ -148,3 +148,20 @@ def edt(empty: NDArray[np.bool_], cell: float) -> F64:
             for k in range(nz):
                 g[i, j, k] = np.sqrt(g[i, j, k]) * cell if g[i, j, k] < 0.5 * _FAR else _FAR
     return g
+
+
+@njit(cache=True)
+def rasterize(centres: F64, lo: F64, cell: float, shape: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Points (N, 3) per cubic cell of a grid (origin ``lo``, edge ``cell``, ``shape`` cells), flattened C-order:
+    ``floor((p - lo) / cell + 1e-6)`` per axis (so a point on a cell boundary of the voxel lattice counts once);
+    points outside the grid are skipped."""
+    nx, ny, nz = shape[0], shape[1], shape[2]
+    inv = 1.0 / cell
+    counts = np.zeros(nx * ny * nz, dtype=np.int64)
+    for n in range(centres.shape[0]):
+        i = int(np.floor((centres[n, 0] - lo[0]) * inv + 1e-6))
+        j = int(np.floor((centres[n, 1] - lo[1]) * inv + 1e-6))
+        k = int(np.floor((centres[n, 2] - lo[2]) * inv + 1e-6))
+        if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz:
+            counts[(i * ny + j) * nz + k] += 1
+    return counts

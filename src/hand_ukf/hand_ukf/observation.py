@@ -29,9 +29,10 @@ get the distance to the grid box added.
 ``kind="thesis"`` is the thesis's observation for the ablation: a fixed random sample of ``thesis_samples`` (400)
 model surface points drawn without per-link rationing, the outside distance only, no voxel term.
 
-``kind="silhouette"`` is ours plus :class:`hand_ukf.silhouette_obs.SilhouetteObservation` (needs the camera rig):
-an even subset of the model samples (moved toward the capsule axes by ``silhouette_shrink``) projected into every
-camera against the hull's silhouettes, and silhouette pixels that the projected capsules must cover.
+``kind="silhouette"`` (the tracker's default; needs the camera rig) keeps term 1 and replaces term 2 by
+:class:`hand_ukf.silhouette_obs.SilhouetteObservation`: an even subset of the model samples projected into every
+camera against the hull's silhouettes, and silhouette pixels that the projected capsules must cover (no phantom
+volume there: the hull's silhouettes are the input silhouettes).
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ from hand_msgs_py.profile import HandProfile
 from hand_msgs_py.skeleton import FINGERS, KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, THUMB
 
 from .errors import ObservationError
-from .kernels import capsule_distances, edt as edt_grid
+from .kernels import capsule_distances, edt as edt_grid, rasterize
 from .silhouette_obs import SilhouetteObservation
 from .state import StateLayout
 
@@ -214,13 +215,12 @@ class DistanceField:
         self.cell = float(cell)
         pad = int(np.ceil(margin / self.cell))
         cmin = np.array([c[:, k].min() for k in range(3)])                 # per column: faster than axis=0
+        cmax = np.array([c[:, k].max() for k in range(3)])
         self.lo = cmin - 0.5 * voxel_size - pad * self.cell                 # cells nest on the voxel lattice
-        idx = ((c - self.lo) * (1.0 / self.cell) + 1e-6).astype(np.int64)     # >= 0, so truncation = floor
-        shape = np.array([idx[:, k].max() for k in range(3)]) + 1 + pad
+        shape = np.floor((cmax - self.lo) / self.cell + 1e-6).astype(np.int64) + 1 + pad
         self.shape = tuple(int(v) for v in shape)
         self.hi = self.lo + np.asarray(self.shape) * self.cell
-        lin = idx @ np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
-        count = np.bincount(lin, minlength=int(np.prod(self.shape)))
+        count = rasterize(np.ascontiguousarray(c), self.lo, self.cell, shape)
         need = 0.5 * (self.cell / min(voxel_size, self.cell)) ** 3
         occ = (count >= need).reshape(self.shape)
         if not occ.any():
@@ -260,7 +260,7 @@ class ObservationParams:
     """Sizes and noise of the observation (validated by :class:`hand_ukf.config.TrackerConfig`)."""
 
     kind: str = "ours"
-    model_samples: int = 240
+    model_samples: int = 100
     min_per_link: int = 10
     voxel_samples: int = 160
     k_links: int = 3
@@ -273,12 +273,12 @@ class ObservationParams:
     sigma_model: float = 0.004
     sigma_voxel: float = 0.004
     thesis_samples: int = 400
-    silhouette_width: int = 240
-    silhouette_samples: int = 0
-    silhouette_coverage: int = 400
+    silhouette_width: int = 200
+    silhouette_samples: int = 200
+    silhouette_coverage: int = 250
     silhouette_cap: float = 100.0
     sigma_silhouette: float = 0.5
-    silhouette_shrink: float = 0.5
+    silhouette_shrink: float = 1.0
     silhouette_source: str = "grid"
     seed: int = 0
 

@@ -16,8 +16,8 @@ Per frame (once): the hull's surface voxels (an interior voxel adds nothing to a
 every camera in one matmul and splatted at voxel size, small holes are closed, the distance transform is computed
 (only when part 1 is on) and the coverage pixels drawn.  Per sigma-point batch: one batched projection of the
 samples and capsule ends into all cameras, one ``cv2.remap`` per camera (bilinear lookup) and one flat gather of the
-candidate capsules.  Distances pass a soft cap ``c tanh(d / c)``.  The tracker's default for ``silhouette`` is
-coverage only (part 1 measured worse with the hull-calibrated profile; see the README).
+candidate capsules.  Distances pass a soft cap ``c tanh(d / c)``.  The tracker uses both parts by default (part 1
+needs girths that are not inflated by the hull, which hand_calib's inscribed-radius estimate gives; see the README).
 """
 
 from __future__ import annotations
@@ -129,6 +129,8 @@ class SilhouetteObservation:
         self._Rcat = self.R.reshape(-1, 3)                 # (3C, 3): all cameras in one matmul
         self._tcat = self.t.reshape(-1)
         self.f = np.array([i.K[0, 0] for i in self.intr])
+        self._K = np.stack([np.asarray(i.K, dtype=float) for i in self.intr])[:, None, None]
+        self._distorted = any(i.has_distortion for i in self.intr)
         self.C = len(rig)
         self.H = max(i.height for i in self.intr)
         self.W = int(width)
@@ -149,8 +151,16 @@ class SilhouetteObservation:
         """(N, P, 3) world points -> (C, N, P, 2) downsampled pixels and (C, N, P) depths (all cameras at once)."""
         n, p = pts.shape[:2]
         pc = (pts.reshape(-1, 3) @ self._Rcat.T + self._tcat).reshape(n, p, self.C, 3).transpose(2, 0, 1, 3)
-        uv = np.stack([project_camera_points(intr, pc[c]) for c, intr in enumerate(self.intr)])
-        return uv, pc[..., 2]
+        if self._distorted:                              # plumb_bob per camera: one call each
+            return np.stack([project_camera_points(intr, pc[c]) for c, intr in enumerate(self.intr)]), pc[..., 2]
+        z = pc[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            zs = np.where(np.abs(z) < 1e-12, 1e-12, z)
+        x, y = pc[..., 0] / zs, pc[..., 1] / zs
+        k = self._K                                      # (C, 1, 1, 3, 3): every pinhole camera in one expression
+        u = k[..., 0, 0] * x + k[..., 0, 1] * y + k[..., 0, 2]
+        v = k[..., 1, 1] * y + k[..., 1, 2]
+        return np.stack([u, v], axis=-1), z
 
     def _capsules_2d(self, a: F64, b: F64) -> tuple[F64, F64, F64, F64]:
         """Projected capsule ends (C, N, S, 2) and projected radii (C, N, S) at both ends."""
@@ -187,8 +197,7 @@ class SilhouetteObservation:
             dt = np.full((self.C, self.H, self.W), self.cap * 10, dtype=np.float32)   # pad: far outside
             for i, s in enumerate(self.sil):
                 h, w = s.shape
-                dt[i, :h, :w] = cv2.distanceTransform((s == 0).astype(np.uint8), cv2.DIST_L2,
-                                                      cv2.DIST_MASK_PRECISE)
+                dt[i, :h, :w] = cv2.distanceTransform((s == 0).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
             self._dt = dt
         if self.coverage:
             pix = np.zeros((self.C, self.coverage, 2))
