@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from hand_ukf.kernels import capsule_distances, coverage_distances, edt, rasterize
+from hand_ukf.kernels import capsule_distances, coverage_distances, edt, rasterize, trilinear
 from hand_ukf.observation import VoxelObservation
 from hand_ukf.silhouette_obs import SilhouetteObservation
 
@@ -53,3 +53,12 @@ def test_ukf_kernel_rasterize_counts_like_bincount() -> None:
     ref = np.bincount((idx[:, 0] * 10 + idx[:, 1]) * 10 + idx[:, 2], minlength=1000)
     np.testing.assert_array_equal(rasterize(pts, lo, cell, shape), ref)
     assert rasterize(pts, lo, cell, np.array([5, 5, 5], dtype=np.int64)).sum() < len(pts)   # outside: skipped
+
+
+@pytest.mark.parametrize("shape", [(43, 44, 31), (1, 5, 3), (2, 2, 2)])
+def test_ukf_kernel_trilinear_equals_map_coordinates(shape: tuple[int, int, int]) -> None:
+    rng = np.random.default_rng(4)
+    field = rng.normal(size=shape)
+    coords = rng.uniform(-2.0, max(shape) + 2.0, (3000, 3))               # inside and beyond every face
+    np.testing.assert_allclose(trilinear(field, coords),
+                               ndimage.map_coordinates(field, coords.T, order=1, mode="nearest"), atol=1e-12)

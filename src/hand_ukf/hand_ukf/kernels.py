@@ -165,3 +165,24 @@ def rasterize(centres: F64, lo: F64, cell: float, shape: NDArray[np.int64]) -> N
         if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz:
             counts[(i * ny + j) * nz + k] += 1
     return counts
+
+
+@njit(cache=True)
+def trilinear(field: F64, coords: F64) -> F64:
+    """Trilinear interpolation of a 3D grid at (M, 3) fractional cell indices, coordinates clamped to the grid (the
+    values of scipy.ndimage.map_coordinates(field, coords.T, order=1, mode="nearest"))."""
+    nx, ny, nz = field.shape
+    out = np.empty(coords.shape[0])
+    for m in range(coords.shape[0]):
+        x = min(max(coords[m, 0], 0.0), nx - 1.0)
+        y = min(max(coords[m, 1], 0.0), ny - 1.0)
+        z = min(max(coords[m, 2], 0.0), nz - 1.0)
+        i, j, k = min(int(x), max(nx - 2, 0)), min(int(y), max(ny - 2, 0)), min(int(z), max(nz - 2, 0))
+        fx, fy, fz = x - i, y - j, z - k
+        i1, j1, k1 = min(i + 1, nx - 1), min(j + 1, ny - 1), min(k + 1, nz - 1)
+        c00 = field[i, j, k] * (1 - fx) + field[i1, j, k] * fx
+        c01 = field[i, j, k1] * (1 - fx) + field[i1, j, k1] * fx
+        c10 = field[i, j1, k] * (1 - fx) + field[i1, j1, k] * fx
+        c11 = field[i, j1, k1] * (1 - fx) + field[i1, j1, k1] * fx
+        out[m] = (c00 * (1 - fy) + c10 * fy) * (1 - fz) + (c01 * (1 - fy) + c11 * fy) * fz
+    return out

@@ -22,9 +22,9 @@ voxel 10 mm from the true surface then adds an almost constant value with almost
 The voxel distance is looked up in ONE distance field per frame: the cloud is rasterized into an occupancy grid of
 ``grid_cell`` (a cell is occupied when at least half of it is covered by voxels) over the cloud's bounding box plus
 a margin; an exact Euclidean distance transform (:func:`hand_ukf.kernels.edt`) gives each empty cell centre's
-distance to the nearest occupied one; the field stores ``edt - cell/2`` outside and ``-cell/2`` inside, so its trilinear interpolation
-(``map_coordinates(order=1)``) crosses 0 at the boundary between occupied and empty cells.  Points beyond the grid
-get the distance to the grid box added.
+distance to the nearest occupied one; the field stores ``edt - cell/2`` outside and ``-cell/2`` inside, so its
+trilinear interpolation (:func:`hand_ukf.kernels.trilinear`) crosses 0 at the boundary between occupied and empty
+cells.  Points beyond the grid get the distance to the grid box added.
 
 ``kind="thesis"`` is the thesis's observation for the ablation: a fixed random sample of ``thesis_samples`` (400)
 model surface points drawn without per-link rationing, the outside distance only, no voxel term.
@@ -49,7 +49,7 @@ from hand_msgs_py.profile import HandProfile
 from hand_msgs_py.skeleton import FINGERS, KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, THUMB
 
 from .errors import ObservationError
-from .kernels import capsule_distances, edt as edt_grid, rasterize
+from .kernels import capsule_distances, edt as edt_grid, rasterize, trilinear
 from .silhouette_obs import SilhouetteObservation
 from .state import StateLayout
 
@@ -246,8 +246,7 @@ class DistanceField:
         """(..., 3) points -> (...,) distance to the voxels (0 inside), trilinear inside the grid."""
         shp = pts.shape[:-1]
         p = pts.reshape(-1, 3)
-        g = ((p - self.lo) / self.cell - 0.5).T
-        v = ndimage.map_coordinates(self.field, g, order=1, mode="nearest")
+        v = trilinear(self.field, (p - self.lo) / self.cell - 0.5)
         out = np.maximum(self.lo - p, 0.0) + np.maximum(p - self.hi, 0.0)
         beyond = np.sqrt(np.einsum("ij,ij->i", out, out))
         return np.maximum(v + beyond, 0.0).reshape(shp)
@@ -448,7 +447,8 @@ class VoxelObservation:
                             self.caps.rb[None, None]).min(axis=2)
         cost = np.mean(d1 * d1, axis=1) + np.mean(self._cap(d2, self.p.voxel_cap) ** 2, axis=1)
         if self.sil is not None:                        # in the filter's weighting: px scaled by sigma_model/sigma_px
-            ds = self.sil.values(self._sil_points(), a, b, all_caps=True) * (self.p.sigma_model / self.p.sigma_silhouette)
+            scale = self.p.sigma_model / self.p.sigma_silhouette
+            ds = self.sil.values(self._sil_points(), a, b, all_caps=True) * scale
             cost = cost + np.mean(ds * ds, axis=1)
         return cost
 

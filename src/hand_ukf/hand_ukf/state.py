@@ -16,8 +16,8 @@ Limits: joint angles are clipped to the profile's joint limits on every sigma po
 point only the angle is clipped.  On the estimate (:meth:`StateLayout.stop_at_limits`) a joint at a bound also loses
 the velocity and acceleration that point into it (an inelastic stop), while rates pointing away are kept, so it can
 leave the bound again.  Without the stop, a joint pegged at a bound builds up an ever larger rate into it (measured:
-over 1000 deg/s after 2 s), and the prediction drives it back to the bound every frame: it never reopens.  Roll, pitch and yaw
-are wrapped to [-pi, pi) and averaged on the circle.
+over 1000 deg/s after 2 s), and the prediction drives it back to the bound every frame: it never reopens.  Roll,
+pitch and yaw are wrapped to [-pi, pi) and averaged on the circle.
 """
 
 from __future__ import annotations
