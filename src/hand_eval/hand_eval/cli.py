@@ -30,6 +30,7 @@ import yaml
 
 from hand_msgs_py import contract as C
 from hand_msgs_py.atomic import atomic_write_text
+from hand_msgs_py.camera import save_rig
 from hand_msgs_py.errors import HandMsgsError
 from hand_msgs_py.profile import DIGITS, HandProfile, load_profile, profile_from_yaml, segments_of
 from hand_msgs_py.skeleton import DEFAULT_TRACKED_JOINTS, JOINT_NAMES, expand_joints
@@ -260,6 +261,13 @@ def replay(bag: Path, outdir: Path, args: argparse.Namespace,
         specs.append(NodeSpec(name, shlex.split(cmd)))
     sets = [s for s in REPLAY_OVERRIDES if s.split(".", 1)[0] in nodes]
     sets += [f"{node}.num_cameras={inp.n_cameras}" for node in ("carver", "tracker") if node in nodes]
+    if inp.rig is not None and "tracker" in nodes:
+        # the tracker's silhouette observation needs the rig before the first voxels: the bag's rig as a file, so it
+        # does not wait for the camera_info that arrives with the first image set (and miss that set)
+        rig_path = outdir / "rig.yaml"
+        outdir.mkdir(parents=True, exist_ok=True)
+        save_rig(inp.rig, rig_path, overwrite=True)
+        sets.append(f"tracker.rig_file={rig_path}")
     if profile_arg is not None:
         sets += [f"{node}.{param}={profile_arg}" for node, param in PROFILE_PARAMS if node in nodes]
     _node_overrides(specs, sets + list(args.set))
