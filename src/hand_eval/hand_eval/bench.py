@@ -20,6 +20,7 @@ import io
 import json
 import os
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -28,7 +29,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from hand_msgs_py import contract as C
+from hand_msgs_py.camera import save_rig
 
+from .collect import read_input
 from .errors import HandEvalError, LaunchError
 from .launcher import apply_dds_profile, DEFAULT_GRAPH, Launcher, NodeSpec, child_env, graph_specs
 from .metrics import causal_chain, percentile_stats
@@ -176,6 +179,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         n = _n_cams(args.bag)
+        rig = read_input(args.bag).rig
+        rig_dir = tempfile.TemporaryDirectory(prefix="hand_eval_bench_")
+        rig_file = Path(rig_dir.name) / "rig.yaml"
+        if rig is not None:                       # as hand-eval: the tracker's rig ready before the first set
+            save_rig(rig, rig_file)
+
         def graph(lockstep: bool) -> list[NodeSpec]:
             specs = graph_specs(DEFAULT_GRAPH, args.params_file, use_sim_time=True)
             for s in specs:
@@ -185,6 +194,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     s.argv += ["-p", f"profile:={args.profile}"]
                 if s.name == "tracker" and lockstep:  # as hand-eval: the player, not a camera, sets the gaps
                     s.argv += ["-p", "sensor_timeout:=30.0"]
+                if s.name == "tracker" and rig is not None:
+                    s.argv += ["-p", f"rig_file:={rig_file}", "-p", f"num_cameras:={n}"]
             return specs
 
         sink = [NodeSpec("sink", [sys.executable, "-m", "hand_eval.bench", "--sink", str(n)])]

@@ -186,3 +186,15 @@ def trilinear(field: F64, coords: F64) -> F64:
         c11 = field[i, j1, k1] * (1 - fx) + field[i1, j1, k1] * fx
         out[m] = (c00 * (1 - fy) + c10 * fy) * (1 - fz) + (c01 * (1 - fy) + c11 * fy) * fz
     return out
+
+
+def warm_up() -> None:
+    """Call every kernel once on tiny inputs of the dtypes the tracker uses, so that compiling (first run) or loading
+    the cached machine code (later runs, ~0.1-0.3 s together) happens at start-up and not on the first frame."""
+    f64, ip = np.float64, np.intp
+    coverage_distances(np.zeros((1, 1, 2), f64), np.ones((1, 1, 1, 6), f64), np.zeros((1, 1, 1), ip))
+    capsule_distances(np.zeros((1, 3), f64), np.zeros((1, 1, 3), f64), np.ones((1, 1, 3), f64), np.ones(1, f64),
+                      np.ones(1, f64), np.zeros((1, 1), ip))
+    edt(np.ones((2, 2, 2), dtype=np.bool_), 1.0)
+    rasterize(np.zeros((1, 3), f64), np.zeros(3, f64), 1.0, np.ones(3, dtype=np.int64))
+    trilinear(np.zeros((2, 2, 2), f64), np.zeros((1, 3), f64))

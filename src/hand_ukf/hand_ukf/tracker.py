@@ -24,6 +24,7 @@ from hand_msgs_py.profile import HandProfile
 from .config import TrackerConfig
 from .errors import ConfigError, InitializationError, NumericalError, ObservationError
 from .init import initialize
+from .kernels import warm_up
 from .observation import VoxelObservation
 from .process import process_noise, transition_matrix
 from .sigma import MerweSigmaPoints
@@ -78,6 +79,7 @@ class Tracker:
         if self.cfg.observation == "silhouette" and (rig is None or len(rig) == 0):
             raise ConfigError("observation", "'silhouette' needs the camera rig (Tracker(..., rig=...); the node: "
                                              "parameter rig_file or the camera_info/pose topics)")
+        warm_up()                                   # compiled kernels ready before the first frame
         self.layout = StateLayout.from_profile(self.cfg.dof_set, profile)
         self.obs = VoxelObservation(profile, self.layout, self.cfg.observation_params(), rig)
         self.ukf = UKF(MerweSigmaPoints(self.layout.n, self.cfg.alpha, self.cfg.beta, self.cfg.kappa),
