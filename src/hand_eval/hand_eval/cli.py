@@ -301,7 +301,7 @@ def replay(bag: Path, outdir: Path, args: argparse.Namespace,
                            probes=[(C.VOXELS_TOPIC, C.POINTCLOUD_MSGTYPE), (C.JOINT_STATES_TOPIC, C.JOINT_STATE_MSGTYPE),
                                    (C.ROBOT_COMMANDS_TOPIC, C.JOINT_STATE_MSGTYPE)],
                            node_name="hand_eval_player", log=lambda s: graph_log.write(f"[player] {s}\n"))
-        _wait_graph(player, launcher, args.startup_timeout)
+        _wait_graph(player, launcher, args.startup_timeout, tracker="tracker" in nodes)
         stats = player.play(stop)
         bar.close()
         if launcher.failed is not None:
@@ -334,8 +334,10 @@ def _progress(stamps: Sequence[int], name: str, disable: bool) -> Any:
                 leave=False)
 
 
-def _wait_graph(player: Any, launcher: Launcher, timeout_s: float) -> None:
-    """Wait for carver + recorder on the images, the retargeter on the ack topic, the recorder on the outputs."""
+def _wait_graph(player: Any, launcher: Launcher, timeout_s: float, tracker: bool = False) -> None:
+    """Wait for carver + recorder on the images, the retargeter on the ack topic, the recorder on the outputs, and
+    (``tracker``) the tracker on the voxels: it starts last (compiled kernels, rig, profile), and a cloud published
+    before it subscribes is lost (volatile durability), which lock-step would then count as a dropped set."""
     node = player.node
 
     def recorder_ready() -> bool:
@@ -343,9 +345,11 @@ def _wait_graph(player: Any, launcher: Launcher, timeout_s: float) -> None:
         if launcher.failed is not None:
             raise NodeDiedError(f"graph process '{launcher.failed.name}' died during start-up "
                                 f"({_exit(launcher.failed.returncode)})")
-        for topic in (C.ROBOT_COMMANDS_TOPIC, C.JOINT_STATES_TOPIC, *player.triggers):
+        for topic in (C.ROBOT_COMMANDS_TOPIC, C.JOINT_STATES_TOPIC, C.WRIST_POSE_TOPIC, *player.triggers):
             if not any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(topic)):
                 return False
+        if tracker and not any(i.node_name != "recorder" for i in node.get_subscriptions_info_by_topic(C.VOXELS_TOPIC)):
+            return False
         # the graph's consumer of images (carver) besides the recorder
         return player.pubs[player.triggers[0]].get_subscription_count() >= 2
 
