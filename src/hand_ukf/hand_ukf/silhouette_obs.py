@@ -47,6 +47,18 @@ def _scaled(intr: Intrinsics, width: int) -> tuple[Intrinsics, float]:
     return Intrinsics(int(width), h, k, tuple(intr.D)), s
 
 
+def interior(occ: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Occupied cells of a boolean grid whose 6 face neighbours are all occupied (beyond the grid counts as empty)."""
+    pad = np.pad(occ, 1)
+    inner = occ.copy()
+    for ax in range(3):
+        for sh in (0, 2):
+            sl = [slice(1, -1)] * 3
+            sl[ax] = slice(sh, sh + occ.shape[ax])
+            inner &= pad[tuple(sl)]
+    return inner
+
+
 def surface_voxels(centres: F64, voxel_size: float) -> F64:
     """The voxels of a cloud on a regular lattice that miss at least one of their 6 face neighbours (the hull's
     surface: an interior voxel projects inside the surface's silhouette, so it adds nothing); the cloud unchanged
@@ -58,31 +70,15 @@ def surface_voxels(centres: F64, voxel_size: float) -> F64:
     idx = np.rint(g).astype(np.int64)
     if np.max(np.abs(g - idx)) > 0.1:
         return centres
-    idx += 1
-    shape = idx.max(axis=0) + 2
-    occ = np.zeros(tuple(int(v) for v in shape), dtype=bool)
+    occ = np.zeros(tuple(int(v) for v in idx.max(axis=0) + 1), dtype=bool)
     occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
-    inner = occ[1:-1, 1:-1, 1:-1].copy()
-    for ax in range(3):
-        for sh in (0, 2):
-            sl = [slice(1, -1)] * 3
-            sl[ax] = slice(sh, sh + inner.shape[ax])
-            inner &= occ[tuple(sl)]
-    keep = ~inner[idx[:, 0] - 1, idx[:, 1] - 1, idx[:, 2] - 1]
-    return centres[keep]
+    return centres[~interior(occ)[idx[:, 0], idx[:, 1], idx[:, 2]]]
 
 
 def grid_surface(occ: NDArray[np.bool_], lo: F64, cell: float) -> F64:
     """Centres (K, 3) of the occupied cells of a boolean grid (origin ``lo``, cubic ``cell``) that miss at least one
     of their 6 face neighbours: the grid's surface, far fewer points than the cloud it was rasterized from."""
-    pad = np.pad(occ, 1)
-    inner = occ.copy()
-    for ax in range(3):
-        for sh in (0, 2):
-            sl = [slice(1, -1)] * 3
-            sl[ax] = slice(sh, sh + occ.shape[ax])
-            inner &= pad[tuple(sl)]
-    return lo + (np.argwhere(occ & ~inner) + 0.5) * cell
+    return lo + (np.argwhere(occ & ~interior(occ)) + 0.5) * cell
 
 
 def hull_silhouettes(rig_intr: list[Intrinsics], R: F64, t: F64, centres: F64, voxel_size: float,
