@@ -96,6 +96,8 @@ def test_ukf_stop_at_limits_zeroes_only_rates_into_the_bound() -> None:
 
 def test_ukf_config_defaults_documented_and_ranges_refused() -> None:
     cfg = TrackerConfig()
+    from hand_ukf.observation import ObservationParams
+    assert cfg.observation_params() == ObservationParams(kind=cfg.observation)   # one set of observation defaults
     assert set(PARAMETER_DOCS) == set(cfg.to_dict())
     for name, bad in [("alpha", 0.0), ("alpha", 1.5), ("frequency", -1.0), ("sensor_timeout", float("nan")),
                       ("q_joints", (1.0, -1.0, 1.0)), ("p0_rotation", (0.0, 1.0, 1.0)), ("model_samples", 5),

@@ -195,16 +195,8 @@ class TrackerConfig:
     # ------------------------------------------------------------------ views
     def observation_params(self) -> ObservationParams:
         """The observation's share of the parameters."""
-        return ObservationParams(kind=self.observation, model_samples=self.model_samples,
-                                 min_per_link=self.min_per_link, voxel_samples=self.voxel_samples,
-                                 k_links=self.k_links, grid_cell=self.grid_cell, grid_margin=self.grid_margin,
-                                 max_distance=self.max_distance, voxel_cap=self.voxel_cap,
-                                 voxel_source=self.voxel_source, surface=self.surface, sigma_model=self.sigma_model,
-                                 sigma_voxel=self.sigma_voxel, thesis_samples=self.thesis_samples,
-                                 silhouette_width=self.silhouette_width, silhouette_samples=self.silhouette_samples,
-                                 silhouette_coverage=self.silhouette_coverage, silhouette_cap=self.silhouette_cap,
-                                 sigma_silhouette=self.sigma_silhouette, silhouette_shrink=self.silhouette_shrink,
-                                 silhouette_source=self.silhouette_source, seed=self.seed)
+        shared = {f.name: getattr(self, f.name) for f in fields(ObservationParams) if f.name != "kind"}
+        return ObservationParams(kind=self.observation, **shared)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "TrackerConfig":

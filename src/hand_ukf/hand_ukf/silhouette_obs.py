@@ -207,7 +207,7 @@ class SilhouetteObservation:
             self._pix = pix
             uva, uvb, pra, prb = self._capsules_2d(a_mean, b_mean)      # (C, 1, S, ...)
             d = self._seg2d(pix[:, :, None, :], uva[:, 0, None], uvb[:, 0, None], pra[:, 0, None], prb[:, 0, None])
-            self._cand = np.argpartition(d, self.k - 1, axis=2)[:, :, :self.k]          # (C, K, k)
+            self._cand = np.ascontiguousarray(np.argpartition(d, self.k - 1, axis=2)[:, :, :self.k])  # (C, K, k)
 
     def _lookup(self, uv: F64) -> F64:
         """Bilinear outside distance (px) of (C, N, P, 2) pixels (one cv2.remap per camera); beyond the image the
@@ -237,8 +237,9 @@ class SilhouetteObservation:
             caps = np.concatenate([uva, uvb, pra[..., None], prb[..., None]], axis=3)   # (C, N, S, 6)
             cand = self._cand
             if all_caps:
-                cand = np.broadcast_to(np.arange(caps.shape[2]), (self.C, self.coverage, caps.shape[2]))
-            out.append(coverage_distances(self._pix, caps, np.ascontiguousarray(cand)))
+                cand = np.ascontiguousarray(np.broadcast_to(np.arange(caps.shape[2]),
+                                                            (self.C, self.coverage, caps.shape[2])))
+            out.append(coverage_distances(self._pix, caps, cand))
         v = np.concatenate(out, axis=1)
         return self.cap * np.tanh(v / self.cap)
 
