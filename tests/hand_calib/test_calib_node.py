@@ -30,7 +30,7 @@ def test_calib_node_session(rclpy_context, synth_user2, tmp_path: Path) -> None:
     from std_srvs.srv import Trigger
 
     from hand_calib.node import CalibratorNode
-    from hand_msgs_py.contract import latched_qos, reliable_qos
+    from hand_msgs_py.qos import latched_qos, reliable_qos
     from hand_msgs_py.convert import voxels_to_pointcloud2
     from hand_msgs_py.profile import profile_from_yaml
 

@@ -12,7 +12,7 @@ from geometry_msgs.msg import TransformStamped
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
 from hand_carver.node import make_node
-from hand_msgs_py.contract import latched_qos, reliable_qos
+from hand_msgs_py.qos import latched_qos, reliable_qos
 from hand_msgs_py.convert import numpy_to_image, pointcloud2_to_voxels, stamp_to_ns
 
 pytestmark = pytest.mark.node

@@ -12,6 +12,7 @@ import yaml
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
 from hand_msgs_py import contract as c
+from hand_msgs_py import qos as q
 from hand_msgs_py.camera import rig_from_dict
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "interfaces.md"
@@ -34,15 +35,15 @@ def test_names() -> None:
 
 
 def test_qos_presets() -> None:
-    s, r, latched = c.sensor_qos(), c.reliable_qos(3), c.latched_qos()
+    s, r, latched = q.sensor_qos(), q.reliable_qos(3), q.latched_qos()
     assert (s.reliability, s.durability, s.history, s.depth) == (
         ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE, HistoryPolicy.KEEP_LAST, 5)
     assert (r.reliability, r.durability, r.depth) == (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, 3)
     assert (latched.reliability, latched.durability, latched.depth) == (
         ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL, 1)
-    assert c.qos_by_name("latched") == latched
+    assert q.qos_by_name("latched") == latched
     with pytest.raises(ValueError, match="unknown QoS preset 'fast'"):
-        c.qos_by_name("fast")
+        q.qos_by_name("fast")
 
 
 def test_topic_specs() -> None:
@@ -58,7 +59,7 @@ def test_topic_specs() -> None:
         c.topic_spec("/hand/cam1/pose").name()
     assert len({s.topic for s in c.TOPICS}) == len(c.TOPICS)
     for spec in c.TOPICS:
-        assert spec.qos in c.QOS_PRESETS
+        assert spec.qos in c.QOS_PRESET_NAMES and spec.qos in q.QOS_PRESETS
 
 
 def test_docs_table_matches_contract() -> None:
@@ -96,10 +97,10 @@ def test_latched_qos_reaches_a_late_subscriber(rclpy_context) -> None:
     ex.add_node(pub_node)
     ex.add_node(sub_node)
     try:
-        pub = pub_node.create_publisher(String, c.GT_PROFILE_TOPIC, c.latched_qos())
+        pub = pub_node.create_publisher(String, c.GT_PROFILE_TOPIC, q.latched_qos())
         pub.publish(String(data="profile_version: 1"))
         got: list[str] = []
-        sub_node.create_subscription(String, c.GT_PROFILE_TOPIC, lambda m: got.append(m.data), c.latched_qos())
+        sub_node.create_subscription(String, c.GT_PROFILE_TOPIC, lambda m: got.append(m.data), q.latched_qos())
         assert spin_until(ex, lambda: bool(got), timeout=10.0), "late subscriber did not get the latched message"
         assert got == ["profile_version: 1"]
     finally:

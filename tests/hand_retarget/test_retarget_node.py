@@ -14,8 +14,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
 from trajectory_msgs.msg import JointTrajectory
 
-from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, ROBOT_COMMANDS_TOPIC, ROBOT_STATE_TOPIC,
-                                   USER_MODEL_TOPIC, latched_qos, reliable_qos)
+from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, ROBOT_COMMANDS_TOPIC, ROBOT_STATE_TOPIC, USER_MODEL_TOPIC)
+from hand_msgs_py.qos import latched_qos, reliable_qos
 from hand_msgs_py.profile import builtin_profile, profile_to_yaml
 from hand_msgs_py.skeleton import JOINT_NAMES
 from hand_retarget.config import load_config

@@ -19,7 +19,8 @@ from hand_carver.config import CarverConfig
 from hand_carver.core import CarverCore, decode_image
 from hand_carver.sync import StampSynchronizer
 from hand_msgs_py.camera import rig_to_dict
-from hand_msgs_py.contract import camera_info_topic, camera_pose_topic, image_topic, latched_qos, reliable_qos
+from hand_msgs_py.contract import camera_info_topic, camera_pose_topic, image_topic
+from hand_msgs_py.qos import latched_qos, reliable_qos
 from hand_msgs_py.convert import stamp_to_ns, transform_to_matrix
 from hand_rig.node import CameraNode
 from hand_rig.render import ring_rig

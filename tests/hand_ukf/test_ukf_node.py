@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Bool, String
 from visualization_msgs.msg import MarkerArray
 
-from hand_msgs_py import contract
+from hand_msgs_py import contract, qos
 from hand_msgs_py.bagio import BagReader, BagWriter
 from hand_msgs_py.convert import ns_to_stamp, stamp_to_ns, voxels_to_pointcloud2
 from hand_msgs_py.profile import builtin_profile, profile_to_yaml
@@ -73,9 +73,9 @@ def test_ukf_node_from_bag(rclpy_context, bag, rig_param) -> None:
             player.create_subscription(Bool, TRACKING_OK_TOPIC, got["ok"].append, 10),
             player.create_subscription(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, got["diag"].append, 10)]
     pubs = {contract.USER_MODEL_TOPIC: player.create_publisher(String, contract.USER_MODEL_TOPIC,
-                                                               contract.latched_qos()),
+                                                               qos.latched_qos()),
             contract.VOXELS_TOPIC: player.create_publisher(PointCloud2, contract.VOXELS_TOPIC,
-                                                           contract.reliable_qos())}
+                                                           qos.reliable_qos())}
     try:
         for p in pubs.values():
             wait_matched(ex, p)

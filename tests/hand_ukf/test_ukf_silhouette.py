@@ -131,7 +131,7 @@ def test_ukf_silhouette_node_rig_file_and_topics(rclpy_context, tmp_path) -> Non
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import CameraInfo, JointState, PointCloud2
 
-    from hand_msgs_py import contract
+    from hand_msgs_py import contract, qos
     from hand_msgs_py.camera import save_rig
     from hand_msgs_py.convert import intrinsics_to_camera_info, matrix_to_transform_stamped, voxels_to_pointcloud2
 
@@ -156,11 +156,11 @@ def test_ukf_silhouette_node_rig_file_and_topics(rclpy_context, tmp_path) -> Non
     ex.add_node(player)
     got: list = []
     sub = player.create_subscription(JointState, contract.JOINT_STATES_TOPIC, got.append, 10)
-    info = [player.create_publisher(CameraInfo, contract.camera_info_topic(i), contract.reliable_qos())
+    info = [player.create_publisher(CameraInfo, contract.camera_info_topic(i), qos.reliable_qos())
             for i in range(len(RIG))]
-    pose = [player.create_publisher(TransformStamped, contract.camera_pose_topic(i), contract.latched_qos())
+    pose = [player.create_publisher(TransformStamped, contract.camera_pose_topic(i), qos.latched_qos())
             for i in range(len(RIG))]
-    vox = player.create_publisher(PointCloud2, contract.VOXELS_TOPIC, contract.reliable_qos())
+    vox = player.create_publisher(PointCloud2, contract.VOXELS_TOPIC, qos.reliable_qos())
     try:
         assert node.tracker is None                              # waits for the rig
         node.profile_timeout = 0.2

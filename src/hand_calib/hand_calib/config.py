@@ -8,6 +8,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from hand_msgs_py.contract import WORKSPACE_CENTRE, WORKSPACE_SIZE
+
 from .errors import CalibConfigError
 
 
@@ -32,8 +34,8 @@ class CalibConfig:
     ``carve_surface``: drop open-hull finger voxels that the fitted motion refutes (see calibrate.py).
     """
 
-    workspace_centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    workspace_size: tuple[float, float, float] = (0.256, 0.256, 0.256)
+    workspace_centre: tuple[float, float, float] = WORKSPACE_CENTRE
+    workspace_size: tuple[float, float, float] = WORKSPACE_SIZE
     min_frames: int = 20
     open_iou: float = 0.9
     min_open_frames: int = 5

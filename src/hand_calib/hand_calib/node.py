@@ -26,7 +26,8 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from hand_msgs_py.contract import DIAGNOSTICS_TOPIC, USER_MODEL_TOPIC, VOXELS_TOPIC, latched_qos, reliable_qos
+from hand_msgs_py.contract import DIAGNOSTICS_TOPIC, USER_MODEL_TOPIC, VOXELS_TOPIC
+from hand_msgs_py.qos import latched_qos, reliable_qos
 from hand_msgs_py.convert import pointcloud2_to_voxels, stamp_to_ns
 from hand_msgs_py.errors import HandMsgsError
 from hand_msgs_py.profile import check_name, profile_to_yaml, resolve_profile_path, save_profile

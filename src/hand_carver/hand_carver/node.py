@@ -19,8 +19,8 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
 from hand_msgs_py.camera import load_rig
-from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, WORLD_FRAME, camera_info_topic, camera_pose_topic, image_topic,
-                                   latched_qos, reliable_qos, sensor_qos)
+from hand_msgs_py.contract import DIAGNOSTICS_TOPIC, WORLD_FRAME, camera_info_topic, camera_pose_topic, image_topic
+from hand_msgs_py.qos import latched_qos, reliable_qos, sensor_qos
 from hand_msgs_py.convert import ns_to_stamp, stamp_to_ns, voxels_to_pointcloud2
 from hand_msgs_py.errors import HandMsgsError
 

@@ -38,6 +38,8 @@ from numpy.typing import NDArray
 
 from hand_msgs_py.camera import Camera, project_camera_points
 
+from hand_msgs_py.contract import WORKSPACE_CENTRE, WORKSPACE_SIZE
+
 from .errors import CarveInputError, ConfigError
 
 OUT_OF_VIEW_RULES = ("carve", "ignore")
@@ -50,8 +52,8 @@ _EPS_PX = 1e-3
 class CarveConfig:
     """Carving parameters, validated once.  Lengths in metres."""
 
-    workspace_centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    workspace_size: tuple[float, float, float] = (0.256, 0.256, 0.256)
+    workspace_centre: tuple[float, float, float] = WORKSPACE_CENTRE
+    workspace_size: tuple[float, float, float] = WORKSPACE_SIZE
     leaf_size: float = 0.002
     max_misses: int = 0
     min_views: int = 2

@@ -1,7 +1,8 @@
-"""The interface contract: every topic name, frame name, message type and QoS preset, defined once.
+"""The interface contract: every topic name, frame name, message type and QoS preset name, defined once.
 
 Nodes, the simulator's bag writer and the evaluator import names from here instead of spelling them.
-docs/interfaces.md documents the same table (a test checks that every topic below appears there).
+docs/interfaces.md documents the same table (a test checks that every topic below appears there). The QoS
+profiles behind the preset names live in :mod:`hand_msgs_py.qos`, so this module imports no rclpy.
 """
 
 from __future__ import annotations
@@ -9,11 +10,14 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
 NAMESPACE = "/hand"
 WORLD_FRAME = "world"
 WRIST_FRAME = "hand_wrist"
+
+#: The capture volume (metres, in ``world``): the box the rig covers, the carver carves and the calibrator checks.
+#: Its edge is a power-of-two multiple of the default 2 mm leaf (0.256 = 2^7 x 2 mm) so the octree splits evenly.
+WORKSPACE_CENTRE: tuple[float, float, float] = (0.0, 0.0, 0.0)
+WORKSPACE_SIZE: tuple[float, float, float] = (0.256, 0.256, 0.256)
 
 VOXELS_TOPIC = "/hand/voxels"
 USER_MODEL_TOPIC = "/hand/user_model"
@@ -43,6 +47,9 @@ MARKER_ARRAY_MSGTYPE = "visualization_msgs/msg/MarkerArray"
 DIAGNOSTIC_ARRAY_MSGTYPE = "diagnostic_msgs/msg/DiagnosticArray"
 TF_MSGTYPE = "tf2_msgs/msg/TFMessage"
 BOOL_MSGTYPE = "std_msgs/msg/Bool"
+
+#: QoS preset names a contract row may name (profiles: :mod:`hand_msgs_py.qos`).
+QOS_PRESET_NAMES = ("sensor", "reliable", "latched")
 
 _CAMERA_RE = re.compile(r"^cam(0|[1-9][0-9]*)(?:_optical)?$")
 
@@ -84,35 +91,6 @@ def camera_info_topic(i: int, namespace: str = NAMESPACE) -> str:
 def camera_pose_topic(i: int, namespace: str = NAMESPACE) -> str:
     """``/hand/cam{i}/pose`` (geometry_msgs/TransformStamped world -> cam{i}_optical, transient-local)."""
     return f"{namespace}/{camera_name(i)}/pose"
-
-
-def sensor_qos(depth: int = 5) -> QoSProfile:
-    """Best-effort, volatile, keep-last ``depth``: for live cameras, where a late frame is worth less than a new one."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)
-
-
-def reliable_qos(depth: int = 10) -> QoSProfile:
-    """Reliable, volatile, keep-last ``depth``: the default for every streaming topic, so a replay loses no frame."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
-
-
-def latched_qos() -> QoSProfile:
-    """Reliable, transient-local, keep-last 1: camera poses, profiles, /tf_static (late joiners get the last value)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-QOS_PRESETS = {"sensor": sensor_qos, "reliable": reliable_qos, "latched": latched_qos}
-
-
-def qos_by_name(name: str) -> QoSProfile:
-    """A preset by name (``sensor``, ``reliable`` or ``latched``), for QoS chosen by a node parameter."""
-    try:
-        return QOS_PRESETS[name]()
-    except KeyError:
-        raise ValueError(f"unknown QoS preset {name!r}; expected one of {sorted(QOS_PRESETS)}") from None
 
 
 @dataclass(frozen=True)

@@ -21,8 +21,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, ROBOT_COMMANDS_TOPIC, ROBOT_STATE_TOPIC,
-                                   TRACKING_OK_TOPIC, USER_MODEL_TOPIC, latched_qos, reliable_qos)
+from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, ROBOT_COMMANDS_TOPIC, ROBOT_STATE_TOPIC, TRACKING_OK_TOPIC, USER_MODEL_TOPIC)
+from hand_msgs_py.qos import latched_qos, reliable_qos
 from hand_msgs_py.convert import stamp_to_ns
 from hand_msgs_py.errors import HandMsgsError
 from hand_msgs_py.profile import load_profile, profile_from_yaml

@@ -17,8 +17,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
-from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, WORLD_FRAME, camera_info_topic, camera_pose_topic,
-                                   image_topic, latched_qos, optical_frame, reliable_qos)
+from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, WORLD_FRAME, camera_info_topic, camera_pose_topic, image_topic, optical_frame)
+from hand_msgs_py.qos import latched_qos, reliable_qos
 from hand_msgs_py.convert import (intrinsics_to_camera_info, matrix_to_transform_stamped, ns_to_stamp,
                                   numpy_to_image)
 from hand_msgs_py.errors import HandMsgsError

@@ -20,14 +20,15 @@ import math
 from typing import Sequence
 
 import numpy as np
+from hand_msgs_py import contract
 from hand_msgs_py.camera import Camera, Intrinsics, Rig
 from hand_msgs_py.transforms import make_transform, rpy_to_matrix
 
 from .errors import RigConfigError
 
-WORKSPACE_CENTER = np.zeros(3)
-WORKSPACE_SIZE = 0.256
-"""Edge of the workspace cube (m), centred at :data:`WORKSPACE_CENTER`."""
+WORKSPACE_CENTER = np.asarray(contract.WORKSPACE_CENTRE, dtype=float)
+WORKSPACE_SIZE = float(contract.WORKSPACE_SIZE[0])
+"""Edge of the workspace cube (m), centred at :data:`WORKSPACE_CENTER` (the contract's capture volume)."""
 DEFAULT_WRIST_XYZ = np.array([-0.10, -0.025, 0.0])
 """Where the simulator puts the wrist frame origin in ``world`` (the hand then spans x -0.10..+0.11 m)."""
 CAMERA_DISTANCE = 0.5

@@ -25,7 +25,7 @@ from sensor_msgs.msg import CameraInfo, JointState, PointCloud2
 from std_msgs.msg import Bool, ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from hand_msgs_py import contract
+from hand_msgs_py import contract, qos
 from hand_msgs_py.camera import Rig, load_rig
 from hand_msgs_py.convert import (camera_info_to_intrinsics, matrix_to_pose_stamped, ns_to_stamp, pointcloud2_to_voxels,
                                   stamp_to_ns, transform_to_matrix, vector_to_joint_state)
@@ -115,11 +115,11 @@ class TrackerNode(Node):
         self._timed_out = False
         self._last_status = "waiting for voxels"
 
-        self.pub_js = self.create_publisher(JointState, contract.JOINT_STATES_TOPIC, contract.reliable_qos())
-        self.pub_pose = self.create_publisher(PoseStamped, contract.WRIST_POSE_TOPIC, contract.reliable_qos())
-        self.pub_markers = self.create_publisher(MarkerArray, contract.MARKERS_TOPIC, contract.reliable_qos())
-        self.pub_ok = self.create_publisher(Bool, TRACKING_OK_TOPIC, contract.reliable_qos())
-        self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, contract.reliable_qos())
+        self.pub_js = self.create_publisher(JointState, contract.JOINT_STATES_TOPIC, qos.reliable_qos())
+        self.pub_pose = self.create_publisher(PoseStamped, contract.WRIST_POSE_TOPIC, qos.reliable_qos())
+        self.pub_markers = self.create_publisher(MarkerArray, contract.MARKERS_TOPIC, qos.reliable_qos())
+        self.pub_ok = self.create_publisher(Bool, TRACKING_OK_TOPIC, qos.reliable_qos())
+        self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, qos.reliable_qos())
 
         path = "generic" if self.model == "generic" else str(self.get_parameter("profile").value)
         if path:
@@ -129,9 +129,9 @@ class TrackerNode(Node):
                 raise ProfileSourceError(f"cannot load the profile named by parameter 'profile' ({path}): {exc}") \
                     from exc
         self.sub_model = self.create_subscription(String, contract.USER_MODEL_TOPIC, self._on_model,
-                                                  contract.latched_qos())
+                                                  qos.latched_qos())
         self.sub_vox = self.create_subscription(PointCloud2, contract.VOXELS_TOPIC, self._on_voxels,
-                                                contract.reliable_qos(depth=5))
+                                                qos.reliable_qos(depth=5))
         self.timer = self.create_timer(1.0 / self.config.frequency, self._watchdog)
 
     # ------------------------------------------------------------------ camera rig (observation: silhouette)
@@ -150,9 +150,9 @@ class TrackerNode(Node):
         self.rig_assembler = RigAssembler(n)
         for i in range(n):
             self._rig_subs.append(self.create_subscription(CameraInfo, contract.camera_info_topic(i),
-                                                           self._rig_cb(i, True), contract.reliable_qos()))
+                                                           self._rig_cb(i, True), qos.reliable_qos()))
             self._rig_subs.append(self.create_subscription(TransformStamped, contract.camera_pose_topic(i),
-                                                           self._rig_cb(i, False), contract.latched_qos()))
+                                                           self._rig_cb(i, False), qos.latched_qos()))
 
     def _rig_cb(self, i: int, info: bool) -> Any:
         def cb(msg: Any) -> None:
