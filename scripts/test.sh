@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The README's test command: set up, then run the whole suite (unit, oracle, node, replay layers).
+# The whole suite (unit, oracle, node and replay layers) with loopback DDS and a domain of its own. `make test`
+# runs set-up, `make lint` and `make typecheck` first; arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh

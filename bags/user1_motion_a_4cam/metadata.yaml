@@ -1,7 +1,8 @@
 rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
-  custom_data: null
+  custom_data:
+    hand_msgs_py: bag
   duration:
     nanoseconds: 5000000000
   files:
@@ -14,7 +15,7 @@ rosbag2_bagfile_information:
   message_count: 1516
   relative_file_paths:
   - user1_motion_a_4cam.mcap
-  ros_distro: rosbags
+  ros_distro: jazzy
   starting_time:
     nanoseconds_since_epoch: 1767225600000000000
   storage_identifier: mcap

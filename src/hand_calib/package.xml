@@ -17,9 +17,10 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
 
+  <!-- the tests voxelize hand_sim's calibration motion -->
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-yaml</test_depend>
   <test_depend>hand_sim</test_depend>
 
   <export>

@@ -12,17 +12,18 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- optional, not declared: bench.py renders with hand_sim when it is installed (else its own synthetic scenes)
-       and compares against open3d (PyPI only, pinned in requirements.txt; rosdep-style name python3-open3d) -->
 
+  <!-- the tests render with hand_sim and compare against hand_lab's reference carver (hand_lab.oracles); hand_lab is
+       not a test_depend: it exec-depends on hand_carver, and colcon orders packages by test dependencies too, so
+       the pair would be a cycle. The suite runs with every workspace package installed. -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>hand_sim</test_depend>
   <test_depend>std_msgs</test_depend>
+  <test_depend>rcl_interfaces</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -8,17 +8,22 @@
   <license>Apache-2.0</license>
 
   <exec_depend>hand_msgs_py</exec_depend>
+  <!-- the silhouette scores render the estimate with the simulator's renderer -->
   <exec_depend>hand_sim</exec_depend>
+  <!-- started as processes by hand-launch / hand-eval (never imported) -->
   <exec_depend>hand_carver</exec_depend>
   <exec_depend>hand_calib</exec_depend>
   <exec_depend>hand_ukf</exec_depend>
   <exec_depend>hand_retarget</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- PyPI only, pinned in requirements.txt (see hand_msgs_py/package.xml) -->
+  <exec_depend>python3-rosbags</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

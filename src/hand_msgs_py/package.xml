@@ -8,16 +8,20 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- mcapfile: lz4-compressed MCAP chunks -->
+  <exec_depend>python3-lz4</exec_depend>
 
-  <!-- bagio: rosbags (pure-Python rosbag2 reader/writer) is PyPI only, pinned in requirements.txt; no rosdep key
-       exists, python3-rosbags is the rosdep-style name it would get -->
+  <!-- bagio: rosbags (pure-Python rosbag2 reader/writer) and mcapfile: backports.zstd (zstd chunks) are PyPI only,
+       pinned in requirements.txt / constraints.txt; no rosdep keys exist, these are the rosdep-style names they would
+       get -->
   <exec_depend>python3-rosbags</exec_depend>
+  <exec_depend>python3-backports-zstd</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>std_msgs</test_depend>

@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer='hand-teleop maintainers',
     maintainer_email='maintainers@hand-teleop.invalid',
-    description='Shared vocabulary: topic/frame contract, numpy<->message conversions, hand skeleton and kinematics, user profiles, bag I/O.',
+    description=('Shared vocabulary: topic/frame contract, numpy<->message conversions, hand skeleton and kinematics, '
+                 'user profiles, bag I/O.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

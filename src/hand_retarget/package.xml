@@ -18,9 +18,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
+  <!-- the tests play hand_sim's motions A, B, C -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
-  <!-- the benchmark and tests play hand_sim's motions A, B, C -->
   <test_depend>hand_sim</test_depend>
 
   <export>

@@ -16,8 +16,8 @@
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- optional, not declared: bench.py uses hand_sim's default rig when it is installed (else ring_rig) -->
 
+  <!-- the node test feeds the camera topics to hand_carver's core -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>hand_carver</test_depend>
 

@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer='hand-teleop maintainers',
     maintainer_email='maintainers@hand-teleop.invalid',
-    description='Unscented Kalman Filter hand tracker: wrist pose, palm orientation and finger joint angles from voxels.',
+    description=('Unscented Kalman Filter hand tracker: wrist pose, palm orientation and finger joint angles '
+                 'from voxels.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

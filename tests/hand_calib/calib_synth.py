@@ -28,9 +28,9 @@ def make_synth(user: str = "user2", fps: float = 6.0, noise: float = 0.0, seed: 
     surface are filled (a ragged boundary, as silhouette noise gives a visual hull).
     ``drop``: a finger whose bend is removed from the motion (it stays open throughout).
     """
+    from hand_msgs_py.skeleton import JOINT_INDEX
     from hand_sim.motions import calibration_motion
     from hand_sim.primitives import voxelize
-    from hand_msgs_py.skeleton import JOINT_INDEX
 
     prof = builtin_profile(user)
     m = calibration_motion(fps=fps)

@@ -9,7 +9,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from calib_synth import H, Synth, make_synth  # noqa: E402
+from calib_synth import H, Synth, make_synth
 
 
 @pytest.fixture(scope="session")

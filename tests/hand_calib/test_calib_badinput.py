@@ -7,14 +7,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from calib_synth import H, make_synth
 
 from hand_calib.calibrate import calibrate_frames
-from hand_calib.errors import (EmptyCloudError, FingerNeverMovesError, NoOpenHoldError, NonFiniteCloudError,
-                               OutsideWorkspaceError, TooFewFramesError)
+from hand_calib.errors import (
+    EmptyCloudError,
+    FingerNeverMovesError,
+    NonFiniteCloudError,
+    NoOpenHoldError,
+    OutsideWorkspaceError,
+    TooFewFramesError,
+)
 from hand_msgs_py.errors import ProfileError
 from hand_msgs_py.profile import builtin_profile, profile_from_yaml, profile_to_yaml, resolve_profile_path, save_profile
-
-from calib_synth import H, make_synth
 
 
 def _calibrate_and_save(frames, out_dir: Path, name: str = "bad") -> None:
@@ -41,6 +46,7 @@ def test_calib_no_open_hold(synth_user2, tmp_path: Path) -> None:
     _assert_nothing_written(tmp_path / "p")
 
 
+@pytest.mark.slow
 def test_calib_finger_never_moves(tmp_path: Path) -> None:
     s = make_synth("user2", drop="ring")
     with pytest.raises(FingerNeverMovesError, match=r"ring.*never bend.*bend every finger") as ei:

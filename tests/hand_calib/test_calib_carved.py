@@ -14,6 +14,7 @@ from hand_msgs_py.skeleton import FINGERS
 BAG = Path(__file__).resolve().parents[2] / "bags" / "user1_calib"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not (BAG / "metadata.yaml").exists(), reason="sample bag bags/user1_calib not present")
 def test_calib_cli_carves_sample_bag(tmp_path: Path) -> None:
     assert cli.main([str(BAG), "--name", "carved_u1", "--out-dir", str(tmp_path), "--rate", "6", "--quiet"]) == 0

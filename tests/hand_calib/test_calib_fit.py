@@ -4,19 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from calib_synth import H, make_synth
 
 from hand_calib.calibrate import calibrate_frames
 from hand_calib.config import CalibConfig
 from hand_msgs_py.kinematics import HandKinematics
 from hand_msgs_py.skeleton import FINGERS
 
-from calib_synth import H, make_synth
-
 
 def _errors_mm(profile, truth) -> np.ndarray:
     return np.array([[1000.0 * (profile.links[f][s] - truth.links[f][s]) for s in range(4)] for f in FINGERS])
 
 
+@pytest.mark.slow
 def test_calib_recovers_lengths_with_noise() -> None:
     s = make_synth("user2", noise=0.02, seed=3)
     res = calibrate_frames(s.frames, H, "user2_test")
@@ -28,7 +28,7 @@ def test_calib_recovers_lengths_with_noise() -> None:
     # The fitted MCP/PIP/DIP land where the true ones are (the wrist frame is estimated too).
     kp_true = HandKinematics(s.profile).keypoints(s.motion.q[0], s.motion.wrist[0])[0]
     kp_est = HandKinematics(res.profile).keypoints(res.q_open, res.wrist)[0]
-    finger_kp = [i for i in range(1, 21)]
+    finger_kp = list(range(1, 21))
     assert np.abs(kp_true[finger_kp] - kp_est[finger_kp]).max() < 0.006
 
 
@@ -52,6 +52,7 @@ def test_calib_inscribed_radius_of_a_hull_cross_section() -> None:
         inscribed_radius(sec[:2], h)
 
 
+@pytest.mark.slow
 def test_calib_phases_are_detected(synth_user2, calib_user2) -> None:
     res = calib_user2
     mv = res.tracker.moving_frames()
@@ -64,6 +65,7 @@ def test_calib_phases_are_detected(synth_user2, calib_user2) -> None:
     assert res.tracker.hold_frames >= 6  # 1 s hold at 6 fps: 7 frames
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scale", [0.8, 1.2])
 def test_calib_converges_from_perturbed_start(synth_user2, scale: float) -> None:
     res = calibrate_frames(synth_user2.frames, H, "perturbed", scale_lengths=scale)
@@ -72,6 +74,7 @@ def test_calib_converges_from_perturbed_start(synth_user2, scale: float) -> None
     assert np.abs(e[:, 1:]).max() < 4.0, e
 
 
+@pytest.mark.slow
 def test_calib_surface_moves_with_links(calib_user2) -> None:
     res = calib_user2
     surf = res.profile.surface

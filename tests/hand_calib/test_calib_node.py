@@ -5,10 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from calib_synth import H
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-
-from calib_synth import H
 from rosutil import spin_until, wait_matched
 
 pytestmark = pytest.mark.node
@@ -30,9 +29,9 @@ def test_calib_node_session(rclpy_context, synth_user2, tmp_path: Path) -> None:
     from std_srvs.srv import Trigger
 
     from hand_calib.node import CalibratorNode
-    from hand_msgs_py.qos import latched_qos, reliable_qos
     from hand_msgs_py.convert import voxels_to_pointcloud2
     from hand_msgs_py.profile import profile_from_yaml
+    from hand_msgs_py.qos import latched_qos, reliable_qos
 
     ns = "/calibtest"
     node = CalibratorNode(context=rclpy_context, parameter_overrides=[
@@ -64,7 +63,7 @@ def test_calib_node_session(rclpy_context, synth_user2, tmp_path: Path) -> None:
         for i, f in enumerate(frames[:40]):
             pub.publish(voxels_to_pointcloud2(f, H, "world", t0 + i * 166_666_667))
             ex.spin_once(timeout_sec=0.01)
-        assert spin_until(ex, lambda: len(node.frames) == 40, 20.0)
+        assert spin_until(ex, lambda: len(node.clouds) == 40, 20.0)
         # mid-motion the diagnostics report the phase and what is still missing
         assert spin_until(ex, lambda: any(kv.key == "missing" and "pinky bend" in kv.value
                                           for s in diags[-3:] for kv in s.values), 5.0)
@@ -74,8 +73,8 @@ def test_calib_node_session(rclpy_context, synth_user2, tmp_path: Path) -> None:
         for i, f in enumerate(frames[40:], start=41):
             pub.publish(voxels_to_pointcloud2(f, H, "world", t0 + i * 166_666_667))
             ex.spin_once(timeout_sec=0.01)
-        assert spin_until(ex, lambda: len(node.frames) == len(frames) and node.dropped == 1, 20.0)
-        assert "NaN" in node.last_error
+        assert spin_until(ex, lambda: len(node.clouds) == len(frames) and node.dropped == 1, 20.0)
+        assert "not finite" in node.last_error
         r = _call(ex, finish)
         assert r.success, r.message
         assert (tmp_path / "node_user.yaml").is_file()
@@ -86,7 +85,7 @@ def test_calib_node_session(rclpy_context, synth_user2, tmp_path: Path) -> None:
         # a second session with too few clouds fails, writes nothing and the node keeps running; cancel works
         assert _call(ex, start).success
         pub.publish(voxels_to_pointcloud2(frames[0], H, "world", t0 + 10**10))
-        spin_until(ex, lambda: len(node.frames) == 1, 5.0)
+        spin_until(ex, lambda: len(node.clouds) == 1, 5.0)
         r = _call(ex, finish)
         assert not r.success and "already exists" in r.message
         assert sorted(p.name for p in tmp_path.iterdir()) == ["node_user.yaml", "node_user_surface.npz"]

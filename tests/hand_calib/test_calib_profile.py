@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from calib_synth import H
 
 from hand_calib import cli
 from hand_msgs_py.bagio import BagWriter
@@ -13,9 +14,8 @@ from hand_msgs_py.convert import voxels_to_pointcloud2
 from hand_msgs_py.errors import ProfileExistsError, ProfileNameError
 from hand_msgs_py.profile import load_profile, resolve_profile_path, save_profile
 
-from calib_synth import H
 
-
+@pytest.mark.slow
 def test_calib_profile_round_trip(calib_user2, tmp_path: Path) -> None:
     prof = calib_user2.profile
     path = save_profile(prof, resolve_profile_path(tmp_path, prof.name))
@@ -31,6 +31,7 @@ def test_calib_profile_round_trip(calib_user2, tmp_path: Path) -> None:
         save_profile(prof, path)
 
 
+@pytest.mark.slow
 def test_calib_atomic_write_under_failure(calib_user2, tmp_path: Path, monkeypatch) -> None:
     prof = calib_user2.profile.copy()
     prof.surface_file = None
@@ -68,6 +69,7 @@ def _voxel_bag(path: Path, frames, t0: int = 1_000_000_000, dt: int = 166_666_66
             w.write("/hand/voxels", voxels_to_pointcloud2(f, H, "world", t0 + i * dt), t0 + i * dt)
 
 
+@pytest.mark.slow
 def test_calib_cli_from_voxel_bag(synth_user2, tmp_path: Path, capsys) -> None:
     bag = tmp_path / "calib_bag"
     _voxel_bag(bag, synth_user2.frames)

@@ -5,34 +5,17 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from carver_testutil import N_CAM, PARAMS, image_msgs, info_msgs, pose_msgs, silhouettes, small_rig
-from std_msgs.msg import String
+import pytest
+from carver_testutil import N_CAM, PARAMS, silhouettes, write_bag
 
 from hand_carver.cli import carve_bag, main
 from hand_carver.octree import CarveConfig, carve
-from hand_msgs_py.bagio import BagReader, BagWriter
+from hand_msgs_py.bagio import BagReader
 from hand_msgs_py.convert import pointcloud2_to_voxels, stamp_to_ns
 
 
-def _write_bag(path, n_sets=3, bad_set=None):
-    cams = small_rig()
-    stamps = [1_000_000_000 + k * 33_333_333 for k in range(n_sets)]
-    with BagWriter(path) as bag:
-        for i, (info, pose) in enumerate(zip(info_msgs(cams), pose_msgs(cams))):
-            bag.write(f"/hand/cam{i}/pose", pose, 1, latched=True)
-            bag.write(f"/hand/cam{i}/camera_info", info, 2)
-        bag.write("/hand/ground_truth/profile", String(data="profile: x"), 3, latched=True)
-        for k, stamp in enumerate(stamps):
-            imgs = image_msgs(cams, stamp, shift=0.01 * k)
-            if k == bad_set:
-                imgs[2].encoding = "weird"
-            for i, m in enumerate(imgs):
-                bag.write(f"/hand/cam{i}/image_raw", m, stamp + i)
-    return cams, stamps
-
-
 def test_carve_bag_writes_voxels_and_passes_topics(tmp_path):
-    cams, stamps = _write_bag(tmp_path / "in", bad_set=1)
+    cams, stamps = write_bag(tmp_path / "in", bad_set=1)
     summary = carve_bag(tmp_path / "in", tmp_path / "out", dict(PARAMS), progress=False)
     assert summary["sets_carved"] == 2 and summary["dropped"] == {"bad_encoding": 1}
     with BagReader(tmp_path / "out") as r:
@@ -50,7 +33,7 @@ def test_carve_bag_writes_voxels_and_passes_topics(tmp_path):
 def test_cli_main_errors_and_json(tmp_path, capsys):
     assert main([str(tmp_path / "missing"), "-o", str(tmp_path / "o")]) == 2
     assert "does not exist" in capsys.readouterr().err
-    _write_bag(tmp_path / "in", n_sets=1)
+    write_bag(tmp_path / "in", n_sets=1)
     rc = main([str(tmp_path / "in"), "-o", str(tmp_path / "out"), "--quiet", "--set", "leaf_size=0.004",
                "--set", f"num_cameras={N_CAM}", "--set", "min_views=2"])
     assert rc == 0
@@ -60,6 +43,7 @@ def test_cli_main_errors_and_json(tmp_path, capsys):
     assert main([str(tmp_path / "in"), "-o", str(tmp_path / "o2"), "--quiet", "--set", "leaf_size=-1"]) == 2
 
 
+@pytest.mark.slow
 def test_carving_a_simulator_bag_contains_the_true_hand(tmp_path, repo_root):
     """hand-carve on a hand_sim bag: every frame carved, and the hull holds the ground-truth hand's voxels."""
     import pytest

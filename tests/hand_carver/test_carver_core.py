@@ -115,7 +115,7 @@ def test_decode_image_honours_row_padding():
 def test_flat_config_validation(tmp_path):
     with pytest.raises(ConfigError, match="leaf_siz"):
         CarverConfig.from_flat({"leaf_siz": 0.1})
-    with pytest.raises(ConfigError, match="silhouette.methods"):
+    with pytest.raises(ConfigError, match=r"silhouette\.methods"):
         CarverConfig.from_flat({"num_cameras": 3, "silhouette.methods": ["mask", "color"]})
     cfg_file = tmp_path / "carver.yaml"
     cfg_file.write_text("silhouettes:\n  cam1: {method: color, color_space: ycrcb}\n")

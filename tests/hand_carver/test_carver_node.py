@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from carver_testutil import N_CAM, PARAMS, image_msgs, info_msgs, pose_msgs, small_rig
-from rclpy.executors import SingleThreadedExecutor
-from rosutil import spin_until, wait_matched
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TransformStamped
+from rclpy.executors import SingleThreadedExecutor
+from rosutil import spin_until, wait_matched
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
 from hand_carver.node import make_node
-from hand_msgs_py.qos import latched_qos, reliable_qos
 from hand_msgs_py.convert import numpy_to_image, pointcloud2_to_voxels, stamp_to_ns
+from hand_msgs_py.qos import latched_qos, reliable_qos
 
 pytestmark = pytest.mark.node
 NS = "/t_carver"
@@ -41,9 +41,9 @@ def _setup(ctx, extra=None, send_pose=range(N_CAM)):
         wait_matched(ex, p)
     for i, m in enumerate(info_msgs(cams)):
         info_pubs[i].publish(m)
-    spin_until(ex, lambda: all(x is not None for x in node.core.intrinsics), 5.0)
+    spin_until(ex, lambda: all(x is not None for x in node.core.assembler.intrinsics), 5.0)
     if len(list(send_pose)) == N_CAM:
-        assert spin_until(ex, lambda: all(x is not None for x in node.core.poses), 5.0)
+        assert spin_until(ex, lambda: all(x is not None for x in node.core.assembler.poses), 5.0)
     return node, feeder, ex, cams, img_pubs, clouds, surfaces, diags
 
 
@@ -76,7 +76,7 @@ def test_node_publishes_clouds_with_set_stamp_and_world_frame(rclpy_context):
 
 
 def test_node_drops_bad_set_keeps_running_and_counts(rclpy_context):
-    node, feeder, ex, cams, pubs, clouds, surfaces, diags = _setup(rclpy_context)
+    node, feeder, ex, cams, pubs, clouds, _surfaces, diags = _setup(rclpy_context)
     try:
         bad = image_msgs(cams, 2_000_000_000)
         bad[1] = numpy_to_image(np.zeros((60, 80), np.uint8), "mono8", 2_000_000_000, "cam1_optical")
@@ -95,7 +95,7 @@ def test_node_drops_bad_set_keeps_running_and_counts(rclpy_context):
 
 
 def test_node_missing_pose_is_a_counted_drop(rclpy_context):
-    node, feeder, ex, cams, pubs, clouds, surfaces, diags = _setup(rclpy_context, send_pose=range(N_CAM - 1))
+    node, feeder, ex, cams, pubs, clouds, _surfaces, diags = _setup(rclpy_context, send_pose=range(N_CAM - 1))
     try:
         for i, m in enumerate(image_msgs(cams, 5_000_000_000)):
             pubs[i].publish(m)
@@ -184,6 +184,28 @@ def test_node_with_rig_file_needs_no_calibration_topics(rclpy_context, tmp_path)
 
 def test_node_rejects_invalid_parameters(rclpy_context):
     from hand_carver.errors import ConfigError
+    from hand_msgs_py.params import ParamError
 
-    with pytest.raises(ConfigError, match="out_of_view"):
+    with pytest.raises(ParamError, match="out_of_view"):
         make_node({"out_of_view": "maybe"}, context=rclpy_context)
+    with pytest.raises(ConfigError, match=r"silhouette\.methods"):
+        make_node({"num_cameras": 2, "silhouette.methods": ["mask"] * 3}, context=rclpy_context)
+
+
+def test_node_parameters_are_described_and_ranged(rclpy_context):
+    """Every parameter comes from hand_carver.config with its description; numbers carry their range."""
+    from rcl_interfaces.msg import ParameterType
+
+    from hand_carver.config import node_params
+
+    node = make_node({**PARAMS, "namespace": "/t_carver_desc"}, context=rclpy_context)
+    try:
+        specs = {s.name: s for s in node_params()}
+        descs = node.describe_parameters(list(specs))
+        assert all(d.description for d in descs)
+        leaf = dict(zip(specs, descs))["leaf_size"]
+        assert leaf.type == ParameterType.PARAMETER_DOUBLE and leaf.read_only
+        assert "(0, 0.05]" in leaf.description
+        assert node.get_parameter("leaf_size").value == 0.004
+    finally:
+        node.destroy_node()

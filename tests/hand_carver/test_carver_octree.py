@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hand_carver.dense import dense_carve, voxel_iou
 from hand_carver.errors import CarveInputError, ConfigError
 from hand_carver.octree import CarveConfig, Carver, carve, surface_mask
-from hand_carver.synthetic import Box, Capsule, Sphere, in_visual_hull, render_silhouettes, ring_rig
+from hand_lab.oracles.dense import dense_carve, voxel_iou
+from hand_lab.oracles.synthetic import Box, Capsule, Sphere, in_visual_hull, render_silhouettes, ring_rig
 
 LEAF = 0.004
 CFG = CarveConfig(workspace_size=0.256, leaf_size=LEAF)
@@ -53,7 +53,7 @@ def test_analytic_shape_volume_and_hull(rig, name):
     shapes = SHAPES[name]
     sils = render_silhouettes(shapes, rig)
     res = carve(sils, rig, CFG)
-    assert res.centres.dtype == np.float32 and res.voxel_size == LEAF
+    assert res.centres.dtype == np.float32 and res.leaf_size == LEAF
     delta = _pixel_dilation(rig)
     # Nothing outside the true visual hull (up to the silhouettes' pixel quantization) survives.
     outside = ~in_visual_hull(res.centres.astype(float), shapes, rig, delta)

@@ -7,19 +7,19 @@ import pytest
 
 hand_sim = pytest.importorskip("hand_sim.render")
 
-from hand_carver.dense import voxel_iou  # noqa: E402
 from hand_carver.octree import CarveConfig, carve  # noqa: E402
 from hand_carver.silhouette import SilhouetteConfig, SilhouetteExtractor  # noqa: E402
+from hand_lab.oracles.dense import voxel_iou  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def frames():
     from hand_msgs_py.profile import builtin_profile
+    from hand_msgs_py.transforms import pose6_to_matrix
     from hand_sim.motions import motion_a
     from hand_sim.primitives import hand_primitives
     from hand_sim.render import SilhouetteRenderer
     from hand_sim.rig import default_rig
-    from hand_msgs_py.transforms import pose6_to_matrix
 
     rig = default_rig(4, 200, 150)
     renderer = SilhouetteRenderer(rig, background_seed=3)

@@ -123,7 +123,7 @@ def test_callback_exception_does_not_stop_later_sets():
 
 
 def test_bounded_queue_drops_oldest():
-    sync, out, _ = make(queue_size=2)
+    sync, _out, _ = make(queue_size=2)
     for stamp in (1, 2, 3):
         sync.add(0, stamp * MS, stamp)
     assert sync.pending == 2 and sync.counts["overflow"] == 1
@@ -132,7 +132,7 @@ def test_bounded_queue_drops_oldest():
 
 
 def test_flush_and_bad_arguments():
-    sync, out, _ = make()
+    sync, _out, _ = make()
     sync.add(0, 1, "a")
     sync.flush()
     assert sync.counts["timeout"] == 1 and sync.pending == 0

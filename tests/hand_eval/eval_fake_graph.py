@@ -11,16 +11,16 @@ import argparse
 import math
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 
 from hand_msgs_py import contract as C
 from hand_msgs_py.bagio import BagReader
 from hand_msgs_py.convert import stamp_to_ns, voxels_to_pointcloud2
+from hand_msgs_py.qos import reliable_qos
+from hand_msgs_py.rosnode import run_node
 from hand_msgs_py.skeleton import DEFAULT_TRACKED_JOINTS
 
 
@@ -35,7 +35,7 @@ class FakeGraph(Node):
         self.bias = math.radians(bias_deg)
         self.drop_every = drop_every
         self.n = 0
-        q = C.reliable_qos()
+        q = reliable_qos()
         self.vox = self.create_publisher(voxels_to_pointcloud2(np.zeros((1, 3)), 0.004, "world").__class__,
                                          C.VOXELS_TOPIC, q)
         self.js = self.create_publisher(JointState, C.JOINT_STATES_TOPIC, q)
@@ -77,15 +77,7 @@ def main() -> None:
     p.add_argument("--bias-deg", type=float, default=0.0)
     p.add_argument("--drop-every", type=int, default=0)
     a = p.parse_args()
-    rclpy.init()
-    node = FakeGraph(a.bag, a.bias_deg, a.drop_every)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    raise SystemExit(run_node(lambda: FakeGraph(a.bag, a.bias_deg, a.drop_every), "eval_fake_graph", []))
 
 
 if __name__ == "__main__":

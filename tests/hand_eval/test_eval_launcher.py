@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from hand_eval.errors import LaunchError
-from hand_eval.launcher import Launcher, NodeSpec, child_env, graph_specs, ros_args
+from hand_eval.launcher import Launcher, NodeSpec, child_env, default_dds_profile, graph_specs, ros_args
 
 DUMMY = str(Path(__file__).with_name("eval_dummy_node.py"))
 
@@ -54,7 +54,7 @@ def test_start_and_clean_stop_with_sigint(tmp_path: Path) -> None:
     assert "[a] hello from a" in out.getvalue()
     ev = events(log)
     assert any(e.startswith("a ") and "signal SIGINT" in e for e in ev)
-    assert all("range=LOCALHOST" in e for e in ev if " start " in e)
+    assert all("range=SYSTEM_DEFAULT" in e for e in ev if " start " in e)   # the loopback profile confines it
 
 
 def test_stubborn_child_escalates_to_sigkill_within_bound(tmp_path: Path) -> None:
@@ -122,8 +122,19 @@ def test_multi_host_env_and_specs(tmp_path: Path) -> None:
     env = child_env(True, "SYSTEM_DEFAULT", "10.0.0.2;hostb", base={"ROS_DOMAIN_ID": "42"})
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
     assert env["ROS_STATIC_PEERS"] == "10.0.0.2;hostb" and env["ROS_DOMAIN_ID"] == "42"
+    assert Path(env["FASTDDS_DEFAULT_PROFILES_FILE"]).name == "fastdds_multihost.xml"
     env = child_env(False, base={"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_STATIC_PEERS": "x"})
-    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "ROS_STATIC_PEERS" not in env
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT" and "ROS_STATIC_PEERS" not in env
+    assert Path(env["FASTDDS_DEFAULT_PROFILES_FILE"]).name == "fastdds.xml"
+    env = child_env(False, base={}, dds_profile=False)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "FASTDDS_DEFAULT_PROFILES_FILE" not in env
+    # a parent that applied the loopback profile: --multi-host lifts it; a user's own profile is kept
+    env = child_env(True, base={"FASTDDS_DEFAULT_PROFILES_FILE": str(default_dds_profile()),
+                                "FASTRTPS_DEFAULT_PROFILES_FILE": str(default_dds_profile())})
+    assert Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).name == "fastdds_multihost.xml"
+    env = child_env(False, base={"FASTDDS_DEFAULT_PROFILES_FILE": "/etc/my_dds.xml"})
+    assert env["FASTDDS_DEFAULT_PROFILES_FILE"] == "/etc/my_dds.xml"
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     with pytest.raises(LaunchError, match="discovery range"):
         child_env(True, "EVERYWHERE")
     pf = tmp_path / "graph.yaml"
@@ -174,7 +185,7 @@ def test_cli_child_crash_exits_nonzero_and_dry_run(tmp_path: Path) -> None:
     dry = subprocess.run([sys.executable, "-m", "hand_eval.launcher", "--dry-run", "--with-calibrator"],
                          capture_output=True, text=True, timeout=30)
     assert dry.returncode == 0, dry.stderr
-    assert "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in dry.stdout
+    assert "ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT" in dry.stdout and "fastdds.xml" in dry.stdout
     for n in ("carver", "tracker", "retargeter", "calibrator"):
         assert f"{n} [shutdown]:" in dry.stdout
     assert dry.stdout.count("--params-file") == 4

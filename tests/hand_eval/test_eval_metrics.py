@@ -11,8 +11,17 @@ import numpy as np
 import pytest
 
 from hand_eval.errors import MetricsError
-from hand_eval.metrics import (causal_chain, dropped_sets, joint_errors, link_errors, match_stamps, percentile_stats,
-                               silhouette_and_xor, stage_latencies, wrist_errors)
+from hand_eval.metrics import (
+    causal_chain,
+    dropped_sets,
+    joint_errors,
+    link_errors,
+    match_stamps,
+    percentile_stats,
+    silhouette_and_xor,
+    stage_latencies,
+    wrist_errors,
+)
 from hand_msgs_py.transforms import make_transform, rpy_to_matrix
 
 

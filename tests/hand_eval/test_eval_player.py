@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 from pathlib import Path
@@ -11,8 +12,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Image, JointState
 
 from hand_eval.errors import PlayerError
-from hand_eval.player import (IMAGE_MSGTYPE, NS, LockstepGate, PlayerConfig, PlayerCore, group_frames,
-                              header_stamp_ns)
+from hand_eval.player import IMAGE_MSGTYPE, NS, LockstepGate, PlayerConfig, PlayerCore, group_frames, header_stamp_ns
 
 IMG = IMAGE_MSGTYPE
 JS = "sensor_msgs/msg/JointState"
@@ -82,7 +82,7 @@ def play(cfg: PlayerConfig, msgs, latched=("/info",), clock=True):
 def test_rate_factor_reproduces_bag_timing(rate: float) -> None:
     stats, sent, clocks, _ = play(PlayerConfig(rate=rate), stream(20, hz=10.0))
     cam0 = [t for t, topic in sent if topic == "/cam0/image_raw"]
-    gaps = [b - a for a, b in zip(cam0, cam0[1:])]
+    gaps = [b - a for a, b in itertools.pairwise(cam0)]
     assert gaps == pytest.approx([0.1 / rate] * 19, abs=0.011 / rate)
     # first image comes 1 s (bag) after the latched message
     first = next(t for t, topic in sent if topic == "/info")
@@ -131,7 +131,7 @@ def test_lockstep_waits_for_ack_and_counts_timeouts() -> None:
     stats = core.run()
     took = time.monotonic() - t0
     assert stats.sets == 5 and stats.acked == 4 and stats.timeouts == 1
-    gaps = [b[0] - a[0] for a, b in zip(sent, sent[1:])]
+    gaps = [b[0] - a[0] for a, b in itertools.pairwise(sent)]
     assert all(g >= 0.025 for g in gaps)  # never sent before the previous set's ack
     assert gaps[2] >= 0.29  # the dropped set cost one timeout
     assert took < 1.5  # lock-step ignores the bag's 10 Hz when the graph is faster (0.4 s of bag)
@@ -168,7 +168,7 @@ def test_player_node_lockstep_over_dds(rclpy_context, tmp_path: Path) -> None:
     """Real DDS: a BagPlayer in lock-step against an echo 'graph' that answers each image set with its stamp."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-    from rclpy.qos import QoSProfile, DurabilityPolicy, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
     from hand_eval.player_node import BagPlayer

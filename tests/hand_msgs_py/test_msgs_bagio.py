@@ -12,8 +12,17 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2, PointField
 from std_msgs.msg import String
 
-from hand_msgs_py.bagio import (BagReader, BagWriter, msgtype_of, serialize, tf_message_transforms, to_rosbags, typestore,
-                                verify_checksums, write_checksums)
+from hand_msgs_py.bagio import (
+    BagReader,
+    BagWriter,
+    msgtype_of,
+    serialize,
+    tf_message_transforms,
+    to_rosbags,
+    typestore,
+    verify_checksums,
+    write_checksums,
+)
 from hand_msgs_py.errors import BagError
 from hand_msgs_py.transforms import make_transform, rpy_to_matrix
 
@@ -116,10 +125,9 @@ def test_deterministic_bytes(tmp_path: Path) -> None:
 
 def test_atomic_on_exception(tmp_path: Path) -> None:
     path = tmp_path / "bag"
-    with pytest.raises(RuntimeError, match="injected"):
-        with BagWriter(path) as bag:
-            bag.write("/hand/cam0/image_raw", _image(1), 10)
-            raise RuntimeError("injected")
+    with pytest.raises(RuntimeError, match="injected"), BagWriter(path) as bag:
+        bag.write("/hand/cam0/image_raw", _image(1), 10)
+        raise RuntimeError("injected")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -162,7 +170,7 @@ def test_missing_path_and_metadata(tmp_path: Path) -> None:
     path = tmp_path / "bag"
     _write(path)
     (path / "metadata.yaml").unlink()
-    with pytest.raises(BagError, match="metadata.yaml"):
+    with pytest.raises(BagError, match=r"metadata\.yaml"):
         BagReader(path).open()
 
 
@@ -172,19 +180,18 @@ def test_checksum_mismatch_and_truncated_mcap(tmp_path: Path) -> None:
     mcap = path / "bag.mcap"
     data = mcap.read_bytes()
     mcap.write_bytes(data[: len(data) // 2])
-    with pytest.raises(BagError, match="checksum mismatch for bag.mcap"):
+    with pytest.raises(BagError, match=r"checksum mismatch for bag\.mcap"):
         verify_checksums(path)
-    with pytest.raises(BagError, match="checksum mismatch for bag.mcap"):
+    with pytest.raises(BagError, match=r"checksum mismatch for bag\.mcap"):
         BagReader(path).open()
-    with pytest.raises(BagError, match="corrupt or truncated"):
-        with BagReader(path, verify=False) as bag:
-            list(bag.messages())
+    with pytest.raises(BagError, match="corrupt or truncated"), BagReader(path, verify=False) as bag:
+        list(bag.messages())
     write_checksums(path)
-    with pytest.raises(BagError, match="File end magic is invalid"):
-        with BagReader(path) as bag:
-            list(bag.messages())
+    with pytest.raises(BagError, match=r"bag\.mcap: record 0x.. at byte [0-9]+ claims [0-9]+ bytes, past the end"), \
+            BagReader(path) as bag:
+        list(bag.messages())
     (path / "bag.mcap").unlink()
-    with pytest.raises(BagError, match="bag.mcap listed in SHA256SUMS is missing"):
+    with pytest.raises(BagError, match=r"bag\.mcap listed in SHA256SUMS is missing"):
         verify_checksums(path)
 
 
@@ -242,3 +249,127 @@ def test_serialize_is_deterministic_cdr_that_rclpy_reads() -> None:
         # the rosbags path was taken (no fallback to rclpy's serializer, whose padding bytes are uninitialized)
         assert data == bytes(typestore().serialize_cdr(to_rosbags(msg), msgtype_of(msg)))
         assert deserialize_message(data, type(msg)) == msg
+
+
+# -- CRCs: written by every writer, checked by every read, corruption located --------------------------------------
+
+def _big(path: Path, compression: str | None, frames: int = 12) -> Path:
+    """A bag of ``frames`` 640x480 images (about 3 MB: several 1 MiB chunks) plus a latched profile, no sidecar."""
+    rng = np.random.default_rng(3)
+    with BagWriter(path, compression=compression) as bag:
+        bag.write("/hand/ground_truth/profile", String(data="profile_version: 1\n"), 10, latched=True)
+        for i in range(frames):
+            m = Image()
+            m.header.stamp.sec = 100 + i
+            m.height, m.width, m.encoding, m.step = 480, 640, "mono8", 640
+            m.data = rng.integers(0, 256, 480 * 640, dtype=np.uint8).tobytes()
+            bag.write("/hand/cam0/image_raw", m, (100 + i) * 10**9)
+    (path / "SHA256SUMS").unlink()
+    return path
+
+
+def _chunks(path: Path) -> list:
+    from hand_msgs_py.mcapfile import scan
+
+    return scan(path / f"{path.name}.mcap").chunks
+
+
+def _flip(path: Path, at: int, n: int = 1) -> None:
+    f = path / f"{path.name}.mcap"
+    data = bytearray(f.read_bytes())
+    for k in range(n):
+        data[at + k] ^= 0x5A
+    f.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("compression", [None, "zstd"])
+def test_every_chunk_and_the_file_carry_crcs(tmp_path: Path, compression: str | None) -> None:
+    from hand_msgs_py.mcapfile import verify
+
+    bag = _big(tmp_path / "bag", compression)
+    scan_, problems = verify(bag / "bag.mcap")
+    assert problems == [] and scan_.complete and scan_.has_crcs and len(scan_.chunks) >= 3
+    with BagReader(bag) as r:
+        assert r.integrity == "crc"
+        assert sum(1 for _ in r.raw_messages()) == 13
+    import yaml
+
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["ros_distro"] == "jazzy"
+    assert all(t["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
+               for t in meta["topics_with_message_count"])
+
+
+@pytest.mark.parametrize("compression", [None, "zstd"])
+def test_corrupt_chunk_is_one_line_naming_file_and_chunk(tmp_path: Path, compression: str | None) -> None:
+    bag = _big(tmp_path / "bag", compression)
+    ch = _chunks(bag)[1]
+    _flip(bag, ch.data_offset + ch.compressed_size // 2, 64)
+    with pytest.raises(BagError) as e:
+        BagReader(bag).open()
+    msg = str(e.value)
+    assert "\n" not in msg and "bag.mcap: chunk 1 at byte" in msg
+    assert ("CRC mismatch" in msg) if compression is None else ("decompress" in msg or "CRC" in msg)
+    # unverified open still refuses the chunk when it is read, with the same kind of line, never a ZstdError
+    with pytest.raises(BagError, match=r"bag.mcap: chunk 1 at byte \d+"), BagReader(bag, verify=False) as r:
+        list(r.raw_messages())
+
+
+def test_skip_corrupt_leaves_out_exactly_the_bad_chunk(tmp_path: Path) -> None:
+    bag = _big(tmp_path / "bag", None)
+    with BagReader(bag) as r:
+        good = list(r.raw_messages())
+    chunks = _chunks(bag)
+    bad = chunks[1]
+    _flip(bag, bad.data_offset + 100)
+    seen = []
+    with BagReader(bag, skip_corrupt=True, on_skip=seen.append) as r:
+        got = list(r.raw_messages())
+        assert [p.chunk.index for p in r.skipped] == [1] and len(seen) == 1
+        assert r.integrity == "unchecked"
+    lost = [m for m in good if bad.start_ns <= m[2] <= bad.end_ns]
+    assert lost and got == [m for m in good if m not in lost]
+
+
+def test_damage_outside_chunks_is_caught_by_the_data_crc(tmp_path: Path) -> None:
+    bag = _big(tmp_path / "bag", None)
+    f = bag / "bag.mcap"
+    data = f.read_bytes()
+    at = data.index(b"/hand/cam0/image_raw")      # the channel record's topic name
+    _flip(bag, at + 3)
+    with pytest.raises(BagError, match="data section CRC mismatch"):
+        BagReader(bag).open()
+    with pytest.raises(BagError, match="data section CRC mismatch"):
+        BagReader(bag, skip_corrupt=True).open()     # cannot be located: not skippable
+
+
+@pytest.mark.slow
+def test_random_corruption_never_passes_silently(tmp_path: Path) -> None:
+    """Flip bytes anywhere in bags without SHA256SUMS: every case is refused with a BagError (no other exception
+    type) or, with skip_corrupt, only leaves out whole chunks; no case yields altered messages."""
+    rng = np.random.default_rng(11)
+    cases = silent = 0
+    for compression in (None, "zstd"):
+        ref = _big(tmp_path / f"ref_{compression}", compression, frames=4)
+        with BagReader(ref) as r:
+            good = list(r.raw_messages())
+        blob = (ref / ref.name).with_suffix(".mcap").read_bytes()
+        for k in range(60):
+            bag = tmp_path / f"c{compression}_{k}"
+            bag.mkdir()
+            (bag / "metadata.yaml").write_text((ref / "metadata.yaml").read_text().replace(ref.name, bag.name))
+            data = bytearray(blob)
+            pos = int(rng.integers(0, len(data) - 64))
+            for j in range(int(rng.choice([1, 8, 64]))):
+                data[pos + j] ^= int(rng.integers(1, 256))
+            (bag / f"{bag.name}.mcap").write_bytes(bytes(data))
+            cases += 1
+            for skip in (False, True):
+                try:
+                    with BagReader(bag, skip_corrupt=skip) as r:
+                        got = list(r.raw_messages())
+                except BagError:
+                    continue
+                if got != good and not (skip and all(m in good for m in got) and r.skipped):
+                    silent += 1
+    assert cases == 120 and silent == 0

@@ -11,9 +11,19 @@ import yaml
 from hand_msgs_py.camera import Camera, Intrinsics, Rig, load_rig, load_rig_dict, rig_from_dict, rig_to_dict, save_rig
 from hand_msgs_py.contract import camera_name
 from hand_msgs_py.errors import IntrinsicsError, ProfileExistsError, RigError
-from hand_msgs_py.transforms import (invert_transform, make_transform, matrix_to_pose6, matrix_to_quat,
-                                     matrix_to_rpy, pose6_to_matrix, quat_to_matrix, rotation_angle_between,
-                                     rpy_to_matrix, transform_points, wrap_angle)
+from hand_msgs_py.transforms import (
+    invert_transform,
+    make_transform,
+    matrix_to_pose6,
+    matrix_to_quat,
+    matrix_to_rpy,
+    pose6_to_matrix,
+    quat_to_matrix,
+    rotation_angle_between,
+    rpy_to_matrix,
+    transform_points,
+    wrap_angle,
+)
 
 F, CX, CY = 500.0, 319.5, 239.5
 K = np.array([[F, 0.0, CX], [0.0, F, CY], [0.0, 0.0, 1.0]])

@@ -87,9 +87,8 @@ def test_docs_rig_example_parses_and_is_right() -> None:
 @pytest.mark.node
 def test_latched_qos_reaches_a_late_subscriber(rclpy_context) -> None:
     from rclpy.executors import SingleThreadedExecutor
-    from std_msgs.msg import String
-
     from rosutil import spin_until
+    from std_msgs.msg import String
 
     pub_node = rclpy.create_node("contract_latch_pub", context=rclpy_context)
     sub_node = rclpy.create_node("contract_latch_sub", context=rclpy_context)

@@ -8,8 +8,16 @@ import pytest
 from hand_msgs_py.errors import KinematicsError
 from hand_msgs_py.kinematics import HandKinematics, table31_finger_tip
 from hand_msgs_py.profile import builtin_profile
-from hand_msgs_py.skeleton import (FINGERS, JOINT_INDEX, KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, apply_dip_coupling,
-                                   default_joint_limits, expand_joints)
+from hand_msgs_py.skeleton import (
+    FINGERS,
+    JOINT_INDEX,
+    KEYPOINT_INDEX,
+    LINK_INDEX,
+    N_JOINTS,
+    apply_dip_coupling,
+    default_joint_limits,
+    expand_joints,
+)
 from hand_msgs_py.transforms import pose6_to_matrix, rot_y, rot_z, rpy_to_matrix
 
 

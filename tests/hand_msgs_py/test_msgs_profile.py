@@ -10,9 +10,18 @@ import yaml
 
 from hand_msgs_py import atomic
 from hand_msgs_py.errors import ProfileError, ProfileExistsError, ProfileNameError
-from hand_msgs_py.profile import (BUILTIN_PROFILE_NAMES, SurfaceModel, builtin_profile, load_profile,
-                                  profile_from_dict, profile_from_yaml, profile_to_yaml, resolve_profile_path,
-                                  save_profile)
+from hand_msgs_py.profile import (
+    BUILTIN_PROFILE_NAMES,
+    SurfaceModel,
+    builtin_profile,
+    check_name,
+    load_profile,
+    profile_from_dict,
+    profile_from_yaml,
+    profile_to_yaml,
+    resolve_profile_path,
+    save_profile,
+)
 
 
 def test_builtin_profiles_match_thesis_table() -> None:
@@ -109,22 +118,60 @@ def test_name_and_path_safety(tmp_path: Path) -> None:
             resolve_profile_path(tmp_path, bad)
 
 
+def test_name_with_final_newline_refused(tmp_path: Path) -> None:
+    for bad in ["evil\n", "evil\r\n", "\nevil", "ev\nil"]:
+        with pytest.raises(ProfileNameError):
+            check_name(bad)
+        with pytest.raises(ProfileNameError):
+            resolve_profile_path(tmp_path, bad)
+    p = builtin_profile("user1")
+    p.name = "evil\n"
+    with pytest.raises(ProfileNameError):
+        save_profile(p, tmp_path / "evil.yaml")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_never_writes_through_a_symlink(tmp_path: Path) -> None:
+    """An in-directory link t.yaml -> other.yaml must not let a forced save of 't' overwrite other.yaml."""
+    other = tmp_path / "other.yaml"
+    other.write_text("precious\n")
+    (tmp_path / "t.yaml").symlink_to("other.yaml")
+    with pytest.raises(ProfileNameError, match="symbolic link"):
+        resolve_profile_path(tmp_path, "t")
+    p = builtin_profile("user1")
+    p.name = "t"
+    with pytest.raises(ProfileNameError, match="symbolic link"):
+        save_profile(p, tmp_path / "t.yaml", overwrite=True)
+    (tmp_path / "dangling.yaml").symlink_to("nowhere.yaml")
+    p.name = "dangling"
+    with pytest.raises(ProfileNameError, match="symbolic link"):
+        save_profile(p, tmp_path / "dangling.yaml", overwrite=True)
+    assert not (tmp_path / "nowhere.yaml").exists()
+    p.name = "s"
+    p.surface = SurfaceModel(np.zeros((3, 3)), np.zeros(3, dtype=int), 0.002)
+    (tmp_path / "s_surface.npz").symlink_to("other.yaml")
+    with pytest.raises(ProfileNameError, match="symbolic link"):
+        save_profile(p, tmp_path / "s.yaml", overwrite=True)
+    assert other.read_text() == "precious\n" and not (tmp_path / "s.yaml").exists()
+
+
+def test_rig_never_written_through_a_symlink(tmp_path: Path) -> None:
+    from hand_msgs_py.camera import Camera, Intrinsics, Rig, load_rig, save_rig
+    from hand_msgs_py.errors import RigError
+
+    K = np.array([[500.0, 0.0, 319.5], [0.0, 500.0, 239.5], [0.0, 0.0, 1.0]])
+    rig = Rig((Camera.look_at("cam0", Intrinsics(640, 480, K), (0.5, 0.0, 0.3), (0.0, 0.0, 0.0)),))
+    other = tmp_path / "other.yaml"
+    other.write_text("precious\n")
+    (tmp_path / "rig.yaml").symlink_to("other.yaml")
+    with pytest.raises(RigError, match="symbolic link"):
+        save_rig(rig, tmp_path / "rig.yaml", overwrite=True)
+    assert other.read_text() == "precious\n"
+    save_rig(rig, tmp_path / "plain.yaml")
+    assert load_rig(tmp_path / "plain.yaml").cameras[0].name == "cam0"
+
+
 def test_load_missing_and_builtin(tmp_path: Path) -> None:
     assert load_profile("child").name == "child"
     with pytest.raises(ProfileError, match="does not exist"):
         load_profile(tmp_path / "nope.yaml")
-
-
-def test_generic_quadric_model_dimensions() -> None:
-    from hand_msgs_py.generic import GIRTH_SCALE, ellipsoid_of_link
-    from hand_msgs_py.skeleton import LINK_INDEX
-
-    g = load_profile("generic")
-    assert g.name == "generic" and g.surface is not None
-    mean_prox = np.mean([builtin_profile(u).links["index"][1] for u in ("user1", "user2", "user3")])
-    assert g.links["index"][1] == pytest.approx(mean_prox)
-    pts = g.surface.points[g.surface.link == LINK_INDEX["index_proximal"]]
-    centre, axes = ellipsoid_of_link(g, "index_proximal")
-    np.testing.assert_allclose((((pts - centre) / axes) ** 2).sum(axis=1), 1.0, atol=1e-5)
-    assert np.abs(pts[:, 1]).max() == pytest.approx(g.link_radius("index_proximal") * GIRTH_SCALE, rel=0.05)
-    assert pts[:, 0].max() - pts[:, 0].min() == pytest.approx(g.links["index"][1] + 0.6 * axes[1], rel=0.05)

@@ -35,7 +35,7 @@ def test_overrides_revalidate() -> None:
     slow = cfg.replace(safety={"v_max_scale": 0.5, "v_max": {"thumb_joint_0": 2.0}})
     i = cfg.joints.index("thumb_joint_0")
     assert slow.v_max[i] == pytest.approx(1.0) and slow.v_max[0] == pytest.approx(0.5 * cfg.v_max[0])
-    with pytest.raises(ConfigError, match="safety.input_timeout"):
+    with pytest.raises(ConfigError, match=r"safety\.input_timeout"):
         cfg.replace(safety={"input_timeout": -1.0})
     with pytest.raises(ConfigError, match="mode"):
         cfg.replace(mode="dexpilot")

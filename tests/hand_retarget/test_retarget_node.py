@@ -10,18 +10,24 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rosutil import spin_until, wait_matched
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
 from trajectory_msgs.msg import JointTrajectory
 
-from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, ROBOT_COMMANDS_TOPIC, ROBOT_STATE_TOPIC, USER_MODEL_TOPIC)
-from hand_msgs_py.qos import latched_qos, reliable_qos
+from hand_msgs_py.contract import (
+    DIAGNOSTICS_TOPIC,
+    JOINT_STATES_TOPIC,
+    ROBOT_COMMANDS_TOPIC,
+    ROBOT_STATE_TOPIC,
+    USER_MODEL_TOPIC,
+)
 from hand_msgs_py.profile import builtin_profile, profile_to_yaml
+from hand_msgs_py.qos import latched_qos, reliable_qos
 from hand_msgs_py.skeleton import JOINT_NAMES
 from hand_retarget.config import load_config
 from hand_retarget.node import TRACKING_OK_TOPIC, TRAJECTORY_TOPIC, RetargeterNode
 from hand_sim.motions import motion_b
-from rosutil import spin_until, wait_matched
 
 pytestmark = pytest.mark.node
 
@@ -79,7 +85,7 @@ def test_node_joint_map_hold_and_lost(rclpy_context) -> None:
             msg = _state(tester, np.array(JOINT_NAMES)[order], q[order])
             stamps.append((msg.header.stamp.sec, msg.header.stamp.nanosec))
             pub.publish(msg)
-            assert spin_until(ex, lambda: len(got) > k, 5.0), f"no command for input {k}"
+            assert spin_until(ex, lambda k=k: len(got) > k, 5.0), f"no command for input {k}"
         assert [(c.header.stamp.sec, c.header.stamp.nanosec) for c in got] == stamps
         first = got[0]
         assert list(first.name) == list(cfg.joints)
@@ -135,7 +141,7 @@ def test_node_vector_mode_takes_profile_from_topic(rclpy_context) -> None:
         assert not got
         for k, q in enumerate(motion_b(fps=30.0, duration=0.5).q):
             pub.publish(_state(tester, JOINT_NAMES, q))
-            assert spin_until(ex, lambda: len(got) > k, 5.0), f"no command for input {k}"
+            assert spin_until(ex, lambda k=k: len(got) > k, 5.0), f"no command for input {k}"
         assert node.core.solver.profile.name == "child"
         cfg = node.cfg
         assert all(np.all(np.array(c.position) <= cfg.upper) for c in got)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Sequence
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -232,5 +235,120 @@ def test_filter_rejects_bad_parameters() -> None:
         SafetyFilter(CFG.lower, CFG.upper, np.zeros(N), CFG.safe_pose, Clock())
     with pytest.raises(ConfigError, match="input_timeout"):
         SafetyFilter(CFG.lower, CFG.upper, CFG.v_max, CFG.safe_pose, Clock(), input_timeout=0.0)
-    with pytest.raises(ConfigError, match="safety.v_max_scale"):
+    with pytest.raises(ConfigError, match=r"safety\.v_max_scale"):
         CFG.replace(safety={"v_max_scale": 2.0})
+
+
+ADVERSARIAL = ("fresh",) * 6 + ("stall", "future", "epoch0", "nan", "absurd")
+
+
+def _adversarial_run(seed: int, n: int = 1500, kinds: Sequence[str] = ADVERSARIAL
+                     ) -> tuple[list[tuple[str, int, int | None, bool]], Retargeter, Clock]:
+    """Drive a Retargeter as the node does: a 30 Hz tracker stream delivered in order with 10-60 ms latency, the
+    watchdog ticking at rate_hz, stalls, and lying inputs mixed in (stamps +100 s or epoch 0, NaN, absurd angles).
+
+    Returns ``(kind, command stamp ns, input stamp ns or None, input was rejected)`` per command.
+    """
+    rng = np.random.default_rng(seed)
+    clock = Clock(1_700_000_000.0)
+    rt = Retargeter(CFG, clock, "joint_map")
+    q = np.zeros(len(JOINT_NAMES))
+    capture = clock.t
+    period = 1.0 / CFG.safety.rate_hz
+    out = []
+    for _ in range(n):
+        kind = str(rng.choice(list(kinds)))
+        capture += 1.0 / 30.0 + (0.4 if kind == "stall" else 0.0)
+        arrival = capture + float(rng.uniform(0.01, 0.06))
+        while clock.t + period < arrival:          # watchdog ticks until the input arrives
+            clock.t += period
+            if rt.tick() is not None:
+                out.append(("tick", rt.stamp_ns, None, False))
+        clock.t = max(clock.t, arrival)
+        stamp = {"future": capture + 100.0, "epoch0": 0.0}.get(kind, capture)
+        stamp_ns = int(round(stamp * 1e9))
+        vals = q + rng.uniform(-0.1, 0.5, q.size)
+        if kind == "nan":
+            vals[4] = np.nan
+        if kind == "absurd":
+            vals[int(rng.integers(q.size))] = float(rng.choice([1e308, -1e308, 1e6, -50.0]))
+        before = rt.filter.counts["valid"]
+        cmd = rt.process(JOINT_NAMES, vals, stamp, stamp_ns)
+        if cmd is not None:
+            out.append((kind, rt.stamp_ns, stamp_ns, rt.filter.counts["valid"] == before))
+    return out, rt, clock
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_command_stamps_come_from_the_clock_and_strictly_increase(seed: int) -> None:
+    cmds, rt, _ = _adversarial_run(seed)
+    stamps = [s for _, s, _, _ in cmds]
+    assert len(stamps) > 500
+    regressions = sum(1 for a, b in itertools.pairwise(stamps) if b <= a)
+    assert regressions == 0
+    tol = int(CFG.safety.input_timeout * 1e9)
+    for kind, st_ns, in_ns, rejected in cmds:
+        if rejected and in_ns is not None:
+            assert st_ns != in_ns, (kind, st_ns, in_ns)                        # a rejected stamp is never echoed
+        assert kind not in ("future", "epoch0") or abs(st_ns - in_ns) > tol
+    assert rt.stamper.resets == 0
+
+
+def test_an_ordered_stream_gets_its_own_stamps_back() -> None:
+    """Without rejected inputs or stalls every command answers its frame with the frame's stamp (the evaluator
+    matches commands to frames by stamp)."""
+    cmds, rt, _ = _adversarial_run(7, 600, kinds=("fresh",))
+    assert all(s == i for _, s, i, _ in cmds) and rt.stamper.bumped == 0
+
+
+def test_stamps_follow_the_clock_for_hold_and_watchdog_commands() -> None:
+    clock = Clock(1_700_000_000.0)
+    rt = Retargeter(CFG, clock, "joint_map")
+    q = np.zeros(len(JOINT_NAMES))
+    clock.t += 0.02
+    rt.process(JOINT_NAMES, q, clock.t - 0.01)
+    assert rt.stamp_ns == int(round((clock.t - 0.01) * 1e9))
+    for bad in (clock.t + 100.0, 0.0):
+        clock.t += 0.02
+        assert rt.process(JOINT_NAMES, q, bad) is not None
+        assert rt.stamp_ns == int(round(clock.t * 1e9))
+    clock.t += 1.0
+    assert rt.tick() is not None and rt.stamp_ns == int(round(clock.t * 1e9))
+    clock.t += 0.02
+    assert rt.reject(None) is not None and rt.stamp_ns == int(round(clock.t * 1e9))
+    clock.t -= 60.0            # a bag loop under use_sim_time: a new time base, not stamps stuck in the future
+    rt.tick()
+    assert rt.stamp_ns == int(round(clock.t * 1e9)) and rt.stamper.resets == 1
+
+
+@pytest.mark.parametrize("value", [1e308, -1e308, 1e6, 7.0, -3.0])
+@pytest.mark.parametrize("mode", ["joint_map", "vector"])
+def test_absurd_finite_angles_are_refused(value: float, mode: str) -> None:
+    clock = Clock()
+    rt = Retargeter(FIVE, clock, mode, builtin_profile("user2"))
+    q = np.zeros(len(JOINT_NAMES))
+    clock.t += 0.02
+    last = rt.process(JOINT_NAMES, q, clock.t)
+    assert last is not None
+    bad = q.copy()
+    bad[JOINT_NAMES.index(rt.required[0])] = value
+    assert rt.human_vector(JOINT_NAMES, bad) is None
+    assert "outside the hand model's limits" in rt.last_error
+    clock.t += 0.02
+    held = rt.process(JOINT_NAMES, bad, clock.t)
+    np.testing.assert_array_equal(held, last)
+    assert rt.filter.counts["invalid"] == 1
+    edge = q.copy()
+    edge[JOINT_NAMES.index("index_pip")] = 1.92 + 0.3        # beyond the limit but inside the margin: accepted
+    assert rt.human_vector(JOINT_NAMES, edge) is not None
+
+
+def test_unreadable_positions_hold_instead_of_raising() -> None:
+    clock = Clock()
+    rt = Retargeter(CFG, clock, "joint_map")
+    clock.t += 0.02
+    last = rt.process(JOINT_NAMES, np.zeros(len(JOINT_NAMES)), clock.t)
+    clock.t += 0.02
+    held = rt.process(JOINT_NAMES, ["x"] * len(JOINT_NAMES), clock.t)
+    np.testing.assert_array_equal(held, last)
+    assert "input rejected" in rt.last_error

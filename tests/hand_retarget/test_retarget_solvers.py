@@ -7,7 +7,7 @@ import pytest
 
 from hand_msgs_py.profile import builtin_profile
 from hand_msgs_py.skeleton import JOINT_INDEX, N_JOINTS
-from hand_retarget.config import config_from_dict, config_dirs, load_config
+from hand_retarget.config import config_dirs, config_from_dict, load_config
 from hand_retarget.errors import SolverError
 from hand_retarget.solvers import JointMapSolver, VectorSolver, make_solver
 from hand_sim.motions import motion_b

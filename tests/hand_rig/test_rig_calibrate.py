@@ -10,8 +10,15 @@ import pytest
 from hand_rig.calibrate import CalibOptions, calibrate_rig, rodrigues, rotvec, world_from_board_pose
 from hand_rig.charuco import BoardSpec, Detection, detect_views
 from hand_rig.errors import CameraNeverSawBoardError, DetectionError, TooFewCornersError, ViewGraphError
-from hand_rig.render import (BoardRenderer, add_corner_noise, ideal_detections, render_views, rig_errors, ring_rig,
-                             simulate_views)
+from hand_rig.render import (
+    BoardRenderer,
+    add_corner_noise,
+    ideal_detections,
+    render_views,
+    rig_errors,
+    ring_rig,
+    simulate_views,
+)
 
 SPEC = BoardSpec(10, 8, 0.03, 0.018)
 DIST = [-0.12, 0.06, 0.001, -0.0008, 0.0]
@@ -37,6 +44,7 @@ def test_rodrigues_matches_opencv() -> None:
         np.testing.assert_allclose(rotvec(m), r, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_round_trip_rendered_views() -> None:
     """Rendered + detected board views with 0.5 px corner noise give back the simulated rig within the targets.
 
@@ -68,7 +76,7 @@ def test_round_trip_rendered_views() -> None:
 
 
 def test_world_fixed_to_a_camera(small_sim) -> None:
-    rig, sim, views = small_sim
+    rig, _sim, views = small_sim
     cal = calibrate_rig(SPEC, *_names_sizes(rig), views, CalibOptions(world="cam2"))
     np.testing.assert_allclose(cal.rig.by_name("cam2").T_world_cam, np.eye(4), atol=1e-9)
     err = rig_errors(cal.rig, rig, np.linalg.inv(rig.by_name("cam2").T_world_cam))
@@ -102,7 +110,7 @@ def test_disconnected_view_graph(small_sim) -> None:
 
 def test_detections_from_another_board(small_sim) -> None:
     rig, _, views = small_sim
-    with pytest.raises(DetectionError, match="corner id .* is not on the 5x4 board"):
+    with pytest.raises(DetectionError, match=r"corner id .* is not on the 5x4 board"):
         calibrate_rig(BoardSpec(5, 4, 0.03, 0.02), *_names_sizes(rig), views)
 
 

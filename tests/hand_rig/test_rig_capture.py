@@ -5,6 +5,7 @@ from __future__ import annotations
 import threading
 import time
 from pathlib import Path
+from typing import ClassVar
 
 import cv2
 import numpy as np
@@ -23,7 +24,7 @@ W, H = 64, 48
 class FakeDevice:
     """A capture device whose frames carry (camera, frame counter); it can fail, hang or refuse to open."""
 
-    log: list[tuple[str, int, str, float]] = []
+    log: ClassVar[list[tuple[str, int, str, float]]] = []
 
     def __init__(self, src: CameraSource, plan: dict) -> None:
         self.src = src
@@ -80,7 +81,7 @@ def test_sets_are_grabbed_then_retrieved_with_one_stamp() -> None:
     for k, s in enumerate(sets):
         assert sorted(s.frames) == [0, 1, 2] and not s.missing
         assert s.stamp_ns == 1000 * (k + 1)
-        for i, f in s.frames.items():
+        for f in s.frames.values():
             assert f.shape == (H, W) and f.dtype == np.uint8
     assert [int(sets[-1].frames[i][1, 1]) for i in range(3)] == [5, 5, 5]
     # Within each set every grab happens before any retrieve.
@@ -173,7 +174,7 @@ def test_video_file_device_loops(tmp_path: Path) -> None:
     levels = []
     for _ in range(7):
         assert dev.grab()
-        ok, f = dev.retrieve()
+        _ok, f = dev.retrieve()
         levels.append(int(np.median(f)))
     dev.release()
     assert [round(v / 20) for v in levels] == [0, 1, 2, 0, 1, 2, 0]

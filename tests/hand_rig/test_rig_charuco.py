@@ -66,7 +66,7 @@ def test_detect_rendered_view_matches_projection() -> None:
     det = detect(spec, img)
     gt = project_board(cam, spec, T)
     assert len(det) >= 0.9 * len(gt) > 40
-    common, i_det, i_gt = np.intersect1d(det.ids, gt.ids, return_indices=True)
+    _common, i_det, i_gt = np.intersect1d(det.ids, gt.ids, return_indices=True)
     err = np.linalg.norm(det.corners[i_det] - gt.corners[i_gt], axis=1)
     assert np.median(err) < 0.1 and err.max() < 0.5
     # The board turned away from the camera renders as background only.

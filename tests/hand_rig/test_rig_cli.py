@@ -41,6 +41,7 @@ def rendered(tmp_path_factory):
     return rig, sim, images, root
 
 
+@pytest.mark.slow
 def test_image_folders_to_rig_yaml(rendered, tmp_path: Path, capsys) -> None:
     rig, sim, _, root = rendered
     out = tmp_path / "rig.yaml"
@@ -75,8 +76,9 @@ def test_image_folders_to_rig_yaml(rendered, tmp_path: Path, capsys) -> None:
     np.testing.assert_allclose(load_rig(out).by_name("cam1").T_world_cam, np.eye(4), atol=1e-9)
 
 
+@pytest.mark.slow
 def test_bag_input(rendered, tmp_path: Path) -> None:
-    rig, sim, images, _ = rendered
+    _rig, _sim, images, _ = rendered
     bag = tmp_path / "board_bag"
     with BagWriter(bag) as w:
         for v, row in enumerate(images):

@@ -13,6 +13,7 @@ from geometry_msgs.msg import TransformStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosutil import spin_until, wait_matched
 from sensor_msgs.msg import CameraInfo, Image
 
 from hand_carver.config import CarverConfig
@@ -20,11 +21,10 @@ from hand_carver.core import CarverCore, decode_image
 from hand_carver.sync import StampSynchronizer
 from hand_msgs_py.camera import rig_to_dict
 from hand_msgs_py.contract import camera_info_topic, camera_pose_topic, image_topic
-from hand_msgs_py.qos import latched_qos, reliable_qos
 from hand_msgs_py.convert import stamp_to_ns, transform_to_matrix
+from hand_msgs_py.qos import latched_qos, reliable_qos
 from hand_rig.node import CameraNode
 from hand_rig.render import ring_rig
-from rosutil import spin_until, wait_matched
 
 W, H = 64, 48
 pytestmark = pytest.mark.node
@@ -109,7 +109,7 @@ def test_broken_device_reported_others_keep_publishing(rclpy_context, tmp_path: 
     ctx = rclpy_context
     good = [_video(tmp_path / f"v{i}.avi", 3) for i in range(2)]
     (tmp_path / "broken.avi").write_bytes(b"\x00" * 64)
-    rig, rig_path = _rig_yaml(tmp_path, [good[0], "broken.avi", good[1]])
+    _rig, rig_path = _rig_yaml(tmp_path, [good[0], "broken.avi", good[1]])
     ns = "/rigtest_broken"
     ex = SingleThreadedExecutor(context=ctx)
     node = _node(ctx, rig_path, ns, retry_initial_s=0.1, retry_max_s=0.4)
@@ -132,7 +132,7 @@ def test_broken_device_reported_others_keep_publishing(rclpy_context, tmp_path: 
             st = {s.name: s for s in diags[-1].status}
             s1 = st.get("hand_rig camera: cam1")
             return s1 is not None and s1.level == DiagnosticStatus.ERROR and \
-                int(dict((kv.key, kv.value) for kv in s1.values)["failures"]) >= 2
+                int({kv.key: kv.value for kv in s1.values}["failures"]) >= 2
 
         assert spin_until(ex, lambda: got[0] >= 5 and got[2] >= 5 and cam1_error(), timeout=20.0)
         assert got[1] == 0

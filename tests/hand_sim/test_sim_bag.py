@@ -11,8 +11,14 @@ import pytest
 
 from hand_msgs_py import contract
 from hand_msgs_py.bagio import BagReader, tf_message_transforms
-from hand_msgs_py.convert import (camera_info_to_intrinsics, image_to_numpy, joint_state_to_vector, pose_to_matrix,
-                                  stamp_to_ns, transform_to_matrix)
+from hand_msgs_py.convert import (
+    camera_info_to_intrinsics,
+    image_to_numpy,
+    joint_state_to_vector,
+    pose_to_matrix,
+    stamp_to_ns,
+    transform_to_matrix,
+)
 from hand_msgs_py.profile import builtin_profile, profile_from_yaml
 from hand_msgs_py.skeleton import JOINT_NAMES
 from hand_msgs_py.transforms import pose6_to_matrix

@@ -9,8 +9,19 @@ import pytest
 
 from hand_msgs_py.skeleton import DIGITS, FINGERS, JOINT_INDEX, JOINT_NAMES, default_joint_limits, limits_arrays
 from hand_sim.errors import MotionCsvError, MotionError
-from hand_sim.motions import (MOTIONS, OPEN_SPREAD, Motion, calibration_motion, finger_flex_joints, motion_a,
-                              motion_by_name, motion_c, motion_from_csv, motion_to_csv, random_motion)
+from hand_sim.motions import (
+    MOTIONS,
+    OPEN_SPREAD,
+    Motion,
+    calibration_motion,
+    finger_flex_joints,
+    motion_a,
+    motion_by_name,
+    motion_c,
+    motion_from_csv,
+    motion_to_csv,
+    random_motion,
+)
 from hand_sim.rig import DEFAULT_WRIST_XYZ
 
 LO, HI = limits_arrays(default_joint_limits())

@@ -62,5 +62,5 @@ def test_voxelize_true_volume() -> None:
     lo = np.array([0.0, -1.0, -1.0])
     part = voxelize(PROFILE, np.zeros(N_JOINTS), w, 0.002, bounds=(lo, np.ones(3)))
     assert len(part) > 0 and np.all(part[:, 0] >= 0.0) and len(part) < len(vox)
-    with pytest.raises(RenderError, match="voxel_size"):
+    with pytest.raises(RenderError, match="leaf_size"):
         voxelize(PROFILE, np.zeros(N_JOINTS), w, 0.0)

@@ -128,6 +128,7 @@ def test_ukf_generic_predict_matches_filterpy() -> None:
     np.testing.assert_allclose(ours.P, ref.P, atol=1e-9, rtol=0)
 
 
+@pytest.mark.slow
 def test_ukf_covariance_stays_pd_over_10000_hard_steps() -> None:
     """Near-singular process noise, very precise nonlinear measurements, dt spanning 3 decades, a heading that winds
     through +-pi many times: P must stay symmetric PD at every step, with (almost) no eigenvalue repair."""

@@ -7,8 +7,8 @@ import pytest
 from scipy import ndimage
 
 from hand_ukf.kernels import capsule_distances, coverage_distances, edt, rasterize, trilinear
-from hand_ukf.observation import VoxelObservation
-from hand_ukf.silhouette_obs import SilhouetteObservation
+from hand_ukf.model import seg_dist
+from hand_ukf.silhouette_obs import SilhouetteTerm
 
 
 @pytest.mark.parametrize("shape,p", [((30, 25, 40), 0.02), ((5, 1, 7), 0.3), ((40, 30, 50), 0.001), ((3, 1, 1), 0.5)])
@@ -26,8 +26,8 @@ def test_ukf_kernel_coverage_distances_equal_numpy() -> None:
     caps[0, 0, 0, 2:4] = caps[0, 0, 0, 0:2]                                 # a degenerate (point) capsule
     cand = rng.integers(0, S, (C, K, k))
     g = caps[np.arange(C)[:, None, None, None], np.arange(N)[None, :, None, None], cand[:, None]]
-    ref = SilhouetteObservation._seg2d(pix[:, :, None, :][:, None], g[..., 0:2], g[..., 2:4], g[..., 4],
-                                       g[..., 5]).min(axis=3)
+    ref = SilhouetteTerm._seg2d(pix[:, :, None, :][:, None], g[..., 0:2], g[..., 2:4], g[..., 4],
+                                g[..., 5]).min(axis=3)
     np.testing.assert_allclose(coverage_distances(pix, caps, cand), ref.transpose(1, 0, 2).reshape(N, -1),
                                atol=1e-12)
 
@@ -39,8 +39,7 @@ def test_ukf_kernel_capsule_distances_equal_numpy() -> None:
     a, b = rng.uniform(0, 0.1, (N, S, 3)), rng.uniform(0, 0.1, (N, S, 3))
     ra, rb = rng.uniform(0.005, 0.02, S), rng.uniform(0.005, 0.02, S)
     cand = rng.integers(0, S, (M, k))
-    ref = VoxelObservation._seg_dist(vox[None, :, None, :], a[:, cand], b[:, cand], ra[cand][None],
-                                     rb[cand][None]).min(axis=2)
+    ref = seg_dist(vox[None, :, None, :], a[:, cand], b[:, cand], ra[cand][None], rb[cand][None]).min(axis=2)
     np.testing.assert_allclose(capsule_distances(vox, a, b, ra, rb, cand), ref, atol=1e-12)
 
 

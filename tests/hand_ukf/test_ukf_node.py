@@ -1,5 +1,6 @@
 """The tracker node through real topics: fed by a bag of voxel clouds (written here from the simulator's voxelizer)
-with the profile on the latched user-model topic; bad clouds; a missing profile fails at start."""
+with the profile on the latched user-model topic; bad clouds; a missing profile fails at start; the parameters it
+declares; another estimator behind the same node."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rosutil import spin_until, wait_matched
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Bool, String
 from visualization_msgs.msg import MarkerArray
@@ -16,12 +18,13 @@ from visualization_msgs.msg import MarkerArray
 from hand_msgs_py import contract, qos
 from hand_msgs_py.bagio import BagReader, BagWriter
 from hand_msgs_py.convert import ns_to_stamp, stamp_to_ns, voxels_to_pointcloud2
+from hand_msgs_py.params import ParamError
 from hand_msgs_py.profile import builtin_profile, profile_to_yaml
 from hand_msgs_py.skeleton import JOINT_NAMES
-
+from hand_ukf.config import node_params
 from hand_ukf.errors import ProfileSourceError
+from hand_ukf.estimator import AdmissionRules, AdmittingEstimator, Estimate
 from hand_ukf.node import TRACKING_OK_TOPIC, TrackerNode
-from rosutil import spin_until, wait_matched
 
 hand_sim = pytest.importorskip("hand_sim")
 from hand_sim.motions import motion_by_name  # noqa: E402
@@ -90,7 +93,7 @@ def test_ukf_node_from_bag(rclpy_context, bag, rig_param) -> None:
                 else:
                     stamps.append(stamp_to_ns(msg.header.stamp))
                     n = len(stamps)
-                    assert spin_until(ex, lambda: len(got["js"]) >= n, timeout=20.0)
+                    assert spin_until(ex, lambda n=n: len(got["js"]) >= n, timeout=20.0)
         # a cloud without the size field is counted, the node keeps running
         bad = PointCloud2()
         bad.header.stamp = ns_to_stamp(stamps[-1] + 33_000_000)
@@ -98,24 +101,37 @@ def test_ukf_node_from_bag(rclpy_context, bag, rig_param) -> None:
         pubs[contract.VOXELS_TOPIC].publish(bad)
         assert spin_until(ex, lambda: any(kv.key == "bad_inputs_dropped" and kv.value == "1"
                                           for d in got["diag"] for kv in d.status[0].values), timeout=10.0)
+        # so is a cloud that mixes leaf sizes (one leaf size per cloud)
+        mixed = voxels_to_pointcloud2(np.zeros((4, 3)), [0.002, 0.002, 0.004, 0.002], contract.WORLD_FRAME,
+                                      stamps[-1] + 34_000_000)
+        pubs[contract.VOXELS_TOPIC].publish(mixed)
+        assert spin_until(ex, lambda: _diag_value(got, "bad_inputs_dropped") == "2", timeout=10.0)
         # a duplicate stamp is ignored and counted
         with BagReader(bag) as reader:
             last = list(reader.messages([contract.VOXELS_TOPIC]))[-1][3]
         pubs[contract.VOXELS_TOPIC].publish(last)
         assert spin_until(ex, lambda: any(kv.key == "stale_stamps_dropped" and kv.value == "1"
                                           for d in got["diag"] for kv in d.status[0].values), timeout=10.0)
+        # non-finite points are dropped and counted, the rest of the cloud is tracked
+        m = motion_by_name("a", fps=30.0)
+        cloud = voxelize(PROFILE, m.q[N_FRAMES], m.wrist[N_FRAMES], 0.002).astype(float)
+        cloud[:5] = np.nan
+        pubs[contract.VOXELS_TOPIC].publish(voxels_to_pointcloud2(cloud, 0.002, contract.WORLD_FRAME,
+                                                                  stamps[-1] + 66_000_000))
+        assert spin_until(ex, lambda: _diag_value(got, "points_dropped") == "5", timeout=20.0)
+        stamps.append(stamps[-1] + 66_000_000)
     finally:
         ex.shutdown()
         node.destroy_node()
         player.destroy_node()
-    assert len(got["js"]) == N_FRAMES
-    js = got["js"][-1]
+    assert len(got["js"]) == N_FRAMES + 1
+    js = got["js"][N_FRAMES - 1]
     assert list(js.name) == list(JOINT_NAMES) and len(js.velocity) == 29
     assert [stamp_to_ns(j.header.stamp) for j in got["js"]] == stamps
     assert np.all(np.isfinite(js.position)) and np.all(np.isfinite(js.velocity))
     m = motion_by_name("a", fps=30.0)
     assert np.rad2deg(np.abs(np.asarray(js.position) - m.q[N_FRAMES - 1]).mean()) < 5.0
-    pose = got["pose"][-1]
+    pose = got["pose"][N_FRAMES - 1]
     assert pose.header.frame_id == contract.WORLD_FRAME
     p = np.array([pose.pose.position.x, pose.pose.position.y, pose.pose.position.z])
     assert np.linalg.norm(p - m.wrist[N_FRAMES - 1, :3]) < 0.015
@@ -123,7 +139,17 @@ def test_ukf_node_from_bag(rclpy_context, bag, rig_param) -> None:
     assert len(mk) == 2 and len(mk[0].points) % 2 == 0 and len(mk[1].points) == 25
     assert got["ok"][-1].data is True
     keys = {kv.key for kv in got["diag"][-1].status[0].values}
-    assert {"update_ms", "nis", "trace_P", "resets", "points_dropped", "stale_stamps_dropped"} <= keys
+    assert {"update_ms", "nis", "trace_P", "resets", "points_dropped", "stale_stamps_dropped", "bad_inputs_dropped",
+            "covariance_repairs", "inputs_dropped_before_tracker"} <= keys
+
+
+def _diag_value(got: dict, key: str) -> str | None:
+    """The latest /diagnostics value of ``key``."""
+    for d in reversed(got["diag"]):
+        for kv in d.status[0].values:
+            if kv.key == key:
+                return kv.value
+    return None
 
 
 def test_ukf_node_missing_profile_fails_at_start(rclpy_context) -> None:
@@ -139,14 +165,70 @@ def test_ukf_node_missing_profile_fails_at_start(rclpy_context) -> None:
 
 
 def test_ukf_node_bad_profile_parameter_and_ranges(rclpy_context, rig_param) -> None:
-    with pytest.raises(ProfileSourceError, match="no_such_profile.yaml"):
+    with pytest.raises(ProfileSourceError, match=r"no_such_profile\.yaml"):
         TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("profile", value="/no_such_profile.yaml")])
-    from hand_ukf.errors import ConfigError
-    with pytest.raises(ConfigError, match="alpha"):
+    with pytest.raises(ParamError, match=r"alpha.*\(0, 1\]"):
         TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("alpha", value=2.0)])
+    from hand_ukf.errors import ConfigError
+    with pytest.raises(ConfigError, match="dof_set"):
+        TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("dof_set", value="wrist_yaw,nope")])
     node = TrackerNode(context=rclpy_context, parameter_overrides=[Parameter("profile", value="child"), rig_param,
                                                                    Parameter("dof_set", value="thesis")])
     try:
         assert node.tracker is not None and node.tracker.layout.n == 45
     finally:
         node.destroy_node()
+
+
+class _Still(AdmittingEstimator):
+    """An estimator of its own: the open hand at the cloud's centroid, every frame."""
+
+    def __init__(self, profile, config, rig) -> None:
+        super().__init__(AdmissionRules(config.max_dt, config.jump_back, 10))
+        self.made_with = (profile.name, config.observation, rig)
+
+    def initialize(self, cloud, stamp_ns: int) -> bool:
+        return True
+
+    def advance(self, cloud, stamp_ns: int, dt: float, t0: float) -> Estimate | None:
+        w = np.zeros(6)
+        w[:3] = cloud.centres.mean(axis=0)
+        return Estimate(stamp_ns, np.zeros(29), np.zeros(29), w, np.zeros(6), True, "ok", -1.0, -1.0, 0.0,
+                        self.counters.resets)
+
+    def diagnostics(self) -> dict[str, str]:
+        return {"still": "yes"}
+
+
+def test_ukf_node_declares_its_parameters_and_takes_any_estimator(rclpy_context) -> None:
+    """Every parameter of hand_ukf.config.node_params is declared, described and read-only; a factory and a node
+    name of one's own give another estimator behind the same topics (no rig needed when it says so)."""
+    node = TrackerNode("still_tracker", estimator_factory=_Still, needs_rig=False, context=rclpy_context,
+                       parameter_overrides=[Parameter("profile", value="user1"),
+                                            Parameter("dof_set", value="wrist_yaw,index_pip")])
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    player = __import__("rclpy").create_node("ukf_still_player", context=rclpy_context)
+    ex.add_node(node)
+    ex.add_node(player)
+    got: dict[str, list] = {"js": [], "diag": []}
+    subs = [player.create_subscription(JointState, contract.JOINT_STATES_TOPIC, got["js"].append, 10),
+            player.create_subscription(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, got["diag"].append, 10)]
+    vox = player.create_publisher(PointCloud2, contract.VOXELS_TOPIC, qos.reliable_qos())
+    try:
+        assert node.get_name() == "still_tracker" and node.rig is None and node.rig_assembler is None
+        assert isinstance(node.tracker, _Still) and node.tracker.made_with == ("user1", "silhouette", None)
+        assert node.config.dof_set == ("wrist_yaw", "index_pip")
+        declared = set(node.list_parameters([], 0).names) - {"use_sim_time", "start_type_description_service"}
+        assert declared == {s.name for s in node_params()}
+        d = node.describe_parameters(["alpha", "num_cameras", "observation"])
+        assert "(0, 1]" in d[0].description and d[0].read_only
+        assert "[1, 64]" in d[1].description and "silhouette" in d[2].additional_constraints
+        wait_matched(ex, vox)
+        for s in subs:
+            wait_matched(ex, s)
+        vox.publish(voxels_to_pointcloud2(np.full((20, 3), 0.1), 0.002, contract.WORLD_FRAME, 5))
+        assert spin_until(ex, lambda: len(got["js"]) >= 1 and _diag_value(got, "still") == "yes", timeout=10.0)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        player.destroy_node()

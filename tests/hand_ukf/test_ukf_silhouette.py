@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from hand_msgs_py.profile import builtin_profile
-
+from hand_msgs_py.voxels import VoxelCloud
 from hand_ukf.config import TrackerConfig
 from hand_ukf.errors import ConfigError
-from hand_ukf.silhouette_obs import surface_voxels
+from hand_ukf.silhouette_obs import SilhouetteTerm, surface_voxels
 from hand_ukf.tracker import Tracker
 
 hand_sim = pytest.importorskip("hand_sim")
@@ -39,7 +39,7 @@ def scene():
 def _tracker_at_truth(m, centres, size, **over):
     tr = Tracker(PROFILE, TrackerConfig(observation="silhouette", silhouette_samples=128, **over), RIG)
     x = tr.layout.from_pose(m.q[FRAME], m.wrist[FRAME])
-    tr.obs.set_frame(centres, size, x)
+    tr.obs.prepare(VoxelCloud.from_sizes(centres, size), x)
     return tr, x
 
 
@@ -62,7 +62,8 @@ def test_ukf_silhouette_hull_silhouettes_match_rendered(scene, source: str, widt
     silhouettes."""
     m, masks, centres, size = scene
     tr, _ = _tracker_at_truth(m, centres, size, silhouette_source=source, silhouette_width=width)
-    sil = tr.obs.sil
+    sil = tr.obs.term("silhouette")
+    assert isinstance(sil, SilhouetteTerm)
     assert len(sil.sil) == len(RIG)
     for got, mask in zip(sil.sil, masks):
         ref = cv2.resize(mask, (got.shape[1], got.shape[0]), interpolation=cv2.INTER_AREA) > 127
@@ -76,8 +77,10 @@ def test_ukf_silhouette_term_small_at_truth_and_grows_with_a_moved_finger(scene)
     m, _, centres, size = scene
     tr, x = _tracker_at_truth(m, centres, size)
     obs = tr.obs
-    start = obs.m - obs.sil.m
-    n_in = obs.sil.C * obs.sil.n_samples
+    sil = obs.term("silhouette")
+    start = obs.blocks["silhouette"].start
+    assert obs.blocks["silhouette"].stop == obs.m == start + sil.m
+    n_in = sil.C * sil.n_samples
     y0 = obs.hx(x[None])[0, start:]
     assert obs.hx(x[None]).shape == (1, obs.m)
     assert np.mean(y0[:n_in]) < 0.2                           # px: the model samples fall inside the silhouettes
@@ -108,12 +111,15 @@ def test_ukf_silhouette_option_runs_in_the_tracker() -> None:
     tr = Tracker(PROFILE, TrackerConfig(observation="silhouette"), RIG)
     base = Tracker(PROFILE, TrackerConfig(observation="ours"))
     per_cam = tr.cfg.silhouette_samples + tr.cfg.silhouette_coverage    # model -> silhouette + coverage per camera
-    assert tr.obs.m == tr.obs.n_model + len(RIG) * per_cam                # (they replace the voxel term)
-    assert base.obs.m == base.obs.n_model + base.cfg.voxel_samples and base.obs.n_model == tr.obs.n_model
+    n_model = tr.obs.term("model_to_voxels").m
+    assert [t.name for t in tr.obs.terms] == ["model_to_voxels", "silhouette"]    # (they replace the voxel term)
+    assert tr.obs.m == n_model + len(RIG) * per_cam
+    assert [t.name for t in base.obs.terms] == ["model_to_voxels", "voxels_to_model"]
+    assert base.obs.m == n_model + base.cfg.voxel_samples and base.obs.term("model_to_voxels").m == n_model
     errs = []
     for i in range(n):
-        cloud = voxelize(PROFILE, m.q[i], m.wrist[i], 0.002)
-        est = tr.step(int(round(m.t[i] * 1e9)), cloud, 0.002)
+        cloud = VoxelCloud.from_sizes(voxelize(PROFILE, m.q[i], m.wrist[i], 0.002), 0.002)
+        est = tr.step(int(round(m.t[i] * 1e9)), cloud)
         assert est is not None
         assert all(np.all(np.isfinite(a)) for a in (est.q, est.wrist, est.keypoints))
         errs.append(np.abs(est.q[tr.layout.j_idx] - m.q[i, tr.layout.j_idx]))
@@ -129,14 +135,13 @@ def test_ukf_silhouette_node_rig_file_and_topics(rclpy_context, tmp_path) -> Non
     from geometry_msgs.msg import TransformStamped
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
+    from rosutil import spin_until, wait_matched
     from sensor_msgs.msg import CameraInfo, JointState, PointCloud2
 
     from hand_msgs_py import contract, qos
     from hand_msgs_py.camera import save_rig
     from hand_msgs_py.convert import intrinsics_to_camera_info, matrix_to_transform_stamped, voxels_to_pointcloud2
-
     from hand_ukf.node import TrackerNode
-    from rosutil import spin_until, wait_matched
 
     sil = [Parameter("observation", value="silhouette"), Parameter("profile", value="user1")]
     with pytest.raises(ConfigError, match="rig_file"):
@@ -145,7 +150,7 @@ def test_ukf_silhouette_node_rig_file_and_topics(rclpy_context, tmp_path) -> Non
     node = TrackerNode(context=rclpy_context, parameter_overrides=sil + [Parameter("rig_file",
                                                                                    value=str(tmp_path / "rig.yaml"))])
     try:
-        assert node.tracker is not None and node.tracker.obs.sil is not None and len(node.rig) == len(RIG)
+        assert node.tracker is not None and "silhouette" in node.tracker.obs.blocks and len(node.rig) == len(RIG)
     finally:
         node.destroy_node()
 
@@ -176,7 +181,7 @@ def test_ukf_silhouette_node_rig_file_and_topics(rclpy_context, tmp_path) -> Non
         for i, cam in enumerate(RIG.cameras):
             info[i].publish(intrinsics_to_camera_info(cam.intrinsics, cam.frame_id))
         assert spin_until(ex, lambda: node.tracker is not None, timeout=10.0)
-        assert node.tracker.obs.sil is not None
+        assert "silhouette" in node.tracker.obs.blocks
         np.testing.assert_allclose(node.rig[3].T_world_cam, RIG[3].T_world_cam, atol=1e-9)
         m = motion_by_name("a", fps=30.0)
         cloud = voxelize(PROFILE, m.q[0], m.wrist[0], 0.002)

@@ -7,8 +7,7 @@ import pytest
 
 from hand_msgs_py.profile import builtin_profile
 from hand_msgs_py.skeleton import JOINT_INDEX, JOINT_NAMES
-
-from hand_ukf.config import PARAMETER_DOCS, TrackerConfig
+from hand_ukf.config import NODE_NAME, ObservationParams, TrackerConfig, TrackerNodeConfig, node_params
 from hand_ukf.errors import ConfigError, DofSetError
 from hand_ukf.sigma import MerweSigmaPoints
 from hand_ukf.state import StateLayout
@@ -96,19 +95,43 @@ def test_ukf_stop_at_limits_zeroes_only_rates_into_the_bound() -> None:
 
 def test_ukf_config_defaults_documented_and_ranges_refused() -> None:
     cfg = TrackerConfig()
-    from hand_ukf.observation import ObservationParams
-    assert cfg.observation_params() == ObservationParams(kind=cfg.observation)   # one set of observation defaults
-    assert set(PARAMETER_DOCS) == set(cfg.to_dict())
+    assert isinstance(cfg, ObservationParams)                  # one set of observation parameters, inherited
+    specs = node_params()
+    names = [s.name for s in specs]
+    assert len(names) == len(set(names)) and all("." not in n for n in names)          # flat, each once
+    assert names == list(TrackerNodeConfig().__dataclass_fields__) + list(cfg.to_dict())
+    assert all(s.description for s in specs)
+    by_name = {s.name: s for s in specs}
+    assert by_name["alpha"].range_text() == "(0, 1]" and by_name["model_samples"].range_text() == "[20, 5000]"
+    assert by_name["jump_back"].range_text() == "[0, 3600]" and by_name["dof_set"].kind == "string"
+    assert by_name["observation"].choices == ("silhouette", "ours", "thesis")
+    assert by_name["q_joints"].kind == "float_array" and by_name["q_joints"].default == [0.01, 0.3, 30.0]
     for name, bad in [("alpha", 0.0), ("alpha", 1.5), ("frequency", -1.0), ("sensor_timeout", float("nan")),
-                      ("q_joints", (1.0, -1.0, 1.0)), ("p0_rotation", (0.0, 1.0, 1.0)), ("model_samples", 5),
-                      ("observation", "magic"), ("dof_set", "nope"), ("nis_window", 0), ("sigma_model", 0.0),
-                      ("grid_cell", 0.5), ("kappa", -100.0), ("voxel_samples", 2.5), ("alpha", True)]:
+                      ("q_joints", (1.0, -1.0, 1.0)), ("q_joints", (1.0, 1.0)), ("p0_rotation", (0.0, 1.0, 1.0)),
+                      ("model_samples", 5), ("observation", "magic"), ("dof_set", "nope"), ("nis_window", 0),
+                      ("sigma_model", 0.0), ("grid_cell", 0.5), ("kappa", -100.0), ("voxel_samples", 2.5),
+                      ("alpha", True), ("surface", 3), ("jump_back", -1.0)]:
         with pytest.raises(ConfigError, match=name):
             TrackerConfig(**{name: bad})
     with pytest.raises(ConfigError, match="unknown parameter"):
         TrackerConfig.from_dict({"alhpa": 0.1})
+    with pytest.raises(ConfigError, match="num_cameras"):
+        TrackerNodeConfig(num_cameras=0)
     assert TrackerConfig.from_dict({"dof_set": ["wrist_yaw", "index_pip"]}).dof_set == ("wrist_yaw", "index_pip")
-    assert len(JOINT_NAMES) == 29
+    assert TrackerConfig(dof_set="wrist_yaw, index_pip").dof_set == ("wrist_yaw", "index_pip")   # the ROS form
+    assert TrackerConfig(model_samples=200.0).model_samples == 200 and TrackerConfig(alpha=1).alpha == 1.0
+    assert NODE_NAME == "hand_ukf_tracker" and len(JOINT_NAMES) == 29
+
+
+def test_ukf_config_built_from_flat_parameters() -> None:
+    """The node's path: flat ROS values -> range-checked build -> the same config as direct construction."""
+    from hand_msgs_py.params import ParamError, build, flat_values
+
+    cfg = build(TrackerConfig, {"alpha": 0.2, "q_joints": [0.01, 0.3, 10.0], "dof_set": "thesis"})
+    assert cfg == TrackerConfig(alpha=0.2, q_joints=(0.01, 0.3, 10.0), dof_set="thesis")
+    assert build(TrackerConfig, flat_values(cfg)) == cfg
+    with pytest.raises(ParamError, match="alpha"):
+        build(TrackerConfig, {"alpha": 2.0})
 
 
 def test_ukf_rationed_samples_cover_every_link() -> None:
@@ -116,15 +139,19 @@ def test_ukf_rationed_samples_cover_every_link() -> None:
     random sample bunches on the palm and starves small links."""
     from hand_msgs_py.profile import SurfaceModel
     from hand_msgs_py.skeleton import LINK_NAMES
+    from hand_ukf.model import capsule_model, thesis_samples
+    from hand_ukf.observation import build_observation
 
-    from hand_ukf.observation import ObservationParams, VoxelObservation, capsule_model, thesis_samples
+    def samples(profile, **params):
+        obs = build_observation(profile, lay, ObservationParams(observation="ours", **params))
+        return obs.term("model_to_voxels").samples
 
     lay = StateLayout.from_profile("default", PROFILE)
-    ours = VoxelObservation(PROFILE, lay, ObservationParams(min_per_link=10))
-    counts = np.bincount(ours.s_link, minlength=len(LINK_NAMES))
+    ours = samples(PROFILE, min_per_link=10)
+    counts = np.bincount(ours.link, minlength=len(LINK_NAMES))
     assert counts.min() >= 10
-    again = VoxelObservation(PROFILE, lay, ObservationParams(min_per_link=10))
-    assert np.array_equal(again.s_local, ours.s_local)                      # fixed locations
+    again = samples(PROFILE, min_per_link=10)
+    assert np.array_equal(again.local, ours.local)                          # fixed locations
     ids, _ = thesis_samples(capsule_model(PROFILE), 400)
     th = np.bincount(ids, minlength=len(LINK_NAMES))
     assert th[0] > 0.3 * 400 and th.min() < 10                               # palm-heavy, small links starved
@@ -132,17 +159,17 @@ def test_ukf_rationed_samples_cover_every_link() -> None:
     rng = np.random.default_rng(0)
     link = np.repeat(np.arange(len(LINK_NAMES)), [5000] + [200] * (len(LINK_NAMES) - 1))
     prof.surface = SurfaceModel(rng.normal(0, 0.01, (len(link), 3)), link, 0.002)
-    surf = VoxelObservation(prof, lay, ObservationParams(min_per_link=8, surface="profile"))
-    sc = np.bincount(surf.s_link, minlength=len(LINK_NAMES))
-    assert sc.min() >= 8 and sc[0] < 0.5 * len(surf.s_link)
+    surf = samples(prof, min_per_link=8, surface="profile")
+    sc = np.bincount(surf.link, minlength=len(LINK_NAMES))
+    assert sc.min() >= 8 and sc[0] < 0.5 * len(surf.link)
 
 
 def test_ukf_params_file_matches_defaults(repo_root) -> None:
-    """config/tracker.yaml lists every parameter with the config's default (it cannot drift)."""
+    """config/tracker.yaml lists every parameter the node declares with its default (it cannot drift)."""
     import yaml
 
-    params = yaml.safe_load((repo_root / "src/hand_ukf/config/tracker.yaml").read_text())
-    params = params["hand_ukf_tracker"]["ros__parameters"]
-    for name, value in TrackerConfig().to_dict().items():
-        got = params[name]
-        assert (tuple(got) if isinstance(got, list) else got) == value, name
+    doc = yaml.safe_load((repo_root / "src/hand_ukf/config/tracker.yaml").read_text())
+    (section,) = [v for k, v in doc.items() if k.rsplit("/", 1)[-1] == NODE_NAME]
+    params = section["ros__parameters"]
+    for spec in node_params():
+        assert params[spec.name] == spec.default, spec.name

@@ -1,5 +1,5 @@
 """Tracker pipeline: automatic initialization, convergence from a perturbed start on a voxelized motion, the
-observation's distance field, and every bad-input case (the published state is never NaN)."""
+observation's distance field, the estimator seam, and every bad-input case (the published state is never NaN)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,9 @@ import pytest
 
 from hand_msgs_py.profile import builtin_profile
 from hand_msgs_py.transforms import rotation_angle_between, rpy_to_matrix
-
+from hand_msgs_py.voxels import VoxelCloud, VoxelCloudError
 from hand_ukf.config import TrackerConfig
+from hand_ukf.estimator import AdmittingEstimator, Estimator
 from hand_ukf.observation import DistanceField
 from hand_ukf.tracker import Tracker
 
@@ -30,6 +31,10 @@ def clip():
     n = 48
     clouds = [voxelize(PROFILE, m.q[i], m.wrist[i], VOX) for i in range(n)]
     return m, clouds
+
+
+def _cloud(centres, size: float = VOX) -> VoxelCloud:
+    return VoxelCloud.from_sizes(centres, size)
 
 
 def _finite(est) -> bool:
@@ -56,8 +61,10 @@ def test_ukf_distance_field_matches_brute_force() -> None:
 def test_ukf_initializes_automatically(clip) -> None:
     m, clouds = clip
     tr = Tracker(PROFILE, TrackerConfig(), RIG)
-    est = tr.step(0, clouds[0], VOX)
-    assert est is not None and tr.initialized
+    assert isinstance(tr, Estimator) and isinstance(tr, AdmittingEstimator)
+    est = tr.step(0, _cloud(clouds[0]))
+    assert est is not None and tr.initialized and tr.last is est
+    assert "n = 66" in tr.describe() and set(tr.diagnostics()) == {"covariance_repairs"}
     assert np.linalg.norm(est.wrist[:3] - m.wrist[0, :3]) < 0.015
     assert np.rad2deg(rotation_angle_between(rpy_to_matrix(est.wrist[3:]), rpy_to_matrix(m.wrist[0, 3:]))) < 10
 
@@ -65,7 +72,7 @@ def test_ukf_initializes_automatically(clip) -> None:
 def test_ukf_converges_from_perturbed_start(clip) -> None:
     m, clouds = clip
     tr = Tracker(PROFILE, TrackerConfig(), RIG)
-    tr.step(0, clouds[0], VOX)
+    tr.step(0, _cloud(clouds[0]))
     lay = tr.layout
     x = lay.from_pose(m.q[0], m.wrist[0])
     rng = np.random.default_rng(3)
@@ -77,7 +84,7 @@ def test_ukf_converges_from_perturbed_start(clip) -> None:
                               - m.q[0, lay.j_idx]).mean())
     errs = []
     for i in range(1, len(clouds)):
-        est = tr.step(int(m.t[i] * 1e9), clouds[i], VOX)
+        est = tr.step(int(m.t[i] * 1e9), _cloud(clouds[i]))
         assert est is not None and _finite(est)
         errs.append(np.rad2deg(np.abs(est.q[lay.j_idx] - m.q[i, lay.j_idx]).mean()))
     assert first > 8.0
@@ -88,50 +95,69 @@ def test_ukf_converges_from_perturbed_start(clip) -> None:
 
 
 def test_ukf_bad_inputs(clip) -> None:
-    m, clouds = clip
+    _, clouds = clip
     tr = Tracker(PROFILE, TrackerConfig(), RIG)
-    assert tr.step(0, np.zeros((0, 3)), VOX) is None            # nothing to initialize from
-    assert tr.step(1, np.zeros((5, 2)), VOX) is None            # wrong shape: counted, ignored
-    assert tr.counters.bad_inputs == 1
+    assert tr.step(0, VoxelCloud.empty()) is None               # nothing to initialize from
+    with pytest.raises(VoxelCloudError):                        # wrong shape: refused before the tracker (the node
+        VoxelCloud.cleaned(np.zeros((5, 2)), VOX)               # counts it in bad_inputs_dropped)
+    with pytest.raises(VoxelCloudError, match="mixes leaf sizes"):
+        VoxelCloud.cleaned(clouds[0], np.r_[np.full(len(clouds[0]) - 1, VOX), 2 * VOX])
     c0 = clouds[0].astype(float).copy()
     c0[:7] = np.nan
     c0[7:9, 1] = np.inf
+    cloud, dropped = VoxelCloud.cleaned(c0, VOX)                # the node's cleaning: non-finite points dropped
+    assert dropped == 9 and len(cloud) == len(c0) - 9
     t = 10_000_000
-    est = tr.step(t, c0, VOX)
-    assert est is not None and tr.counters.points_dropped == 9 and _finite(est)
+    est = tr.step(t, cloud)
+    assert est is not None and _finite(est)
     # duplicate and slightly old stamps are ignored and counted
-    assert tr.step(t, clouds[1], VOX) is None
-    assert tr.step(t - 5_000_000, clouds[1], VOX) is None
+    assert tr.step(t, _cloud(clouds[1])) is None
+    assert tr.step(t - 5_000_000, _cloud(clouds[1])) is None
     assert tr.counters.stale_stamps == 2
     # empty cloud: predict only, flagged, finite
-    est = tr.step(t + 33_000_000, np.zeros((0, 3)), VOX)
+    est = tr.step(t + 33_000_000, VoxelCloud.empty())
     assert est is not None and not est.ok and est.status.startswith("predict_only") and _finite(est)
-    # all points non-finite: same as empty
-    est = tr.step(t + 66_000_000, np.full((50, 3), np.nan), VOX)
+    # all points non-finite, or every voxel size non-positive: cleaned to an empty cloud, same as empty
+    cloud, dropped = VoxelCloud.cleaned(np.full((50, 3), np.nan), VOX)
+    assert dropped == 50 and len(cloud) == 0
+    est = tr.step(t + 66_000_000, cloud)
     assert est is not None and not est.ok and _finite(est)
-    # non-positive voxel sizes are dropped with their points
-    est = tr.step(t + 99_000_000, clouds[2], np.full(len(clouds[2]), -1.0))
+    cloud, dropped = VoxelCloud.cleaned(clouds[2], np.full(len(clouds[2]), -1.0))
+    assert dropped == len(clouds[2])
+    est = tr.step(t + 99_000_000, cloud)
     assert est is not None and not est.ok
-    est = tr.step(t + 132_000_000, clouds[3], VOX)
+    est = tr.step(t + 132_000_000, _cloud(clouds[3]))
     assert est is not None and est.ok and _finite(est)
+    assert tr.counters.predict_only == 3
     # a backwards time jump (bag loop) resets and re-initializes from the cloud
     resets = tr.counters.resets
-    est = tr.step(t + 132_000_000 - 5_000_000_000 + 10_000_000_000, clouds[4], VOX)
-    est = tr.step(100, clouds[0], VOX)
+    est = tr.step(t + 132_000_000 - 5_000_000_000 + 10_000_000_000, _cloud(clouds[4]))
+    est = tr.step(100, _cloud(clouds[0]))
     assert tr.counters.reset_reasons.get("time_jump_back", 0) == 1
     assert tr.counters.resets >= resets + 1 and est is not None and _finite(est)
     # a long forward gap re-initializes
-    est = tr.step(100 + 5_000_000_000, clouds[0], VOX)
+    est = tr.step(100 + 5_000_000_000, _cloud(clouds[0]))
     assert tr.counters.reset_reasons.get("gap", 0) >= 1 and est is not None and _finite(est)
 
 
 def test_ukf_numerical_failure_reinitializes(clip) -> None:
-    m, clouds = clip
+    _, clouds = clip
     tr = Tracker(PROFILE, TrackerConfig(), RIG)
-    tr.step(0, clouds[0], VOX)
+    tr.step(0, _cloud(clouds[0]))
     tr.ukf.repair = False
     tr.ukf.P = -np.eye(tr.layout.n)                 # corrupt the covariance: the next step must recover
-    est = tr.step(33_000_000, clouds[1], VOX)
+    est = tr.step(33_000_000, _cloud(clouds[1]))
     assert tr.counters.reset_reasons.get("numerical") == 1
     assert est is not None and not est.ok and _finite(est)
     np.linalg.cholesky(tr.ukf.P)
+
+
+def test_ukf_divergence_reinitializes(clip) -> None:
+    """A window of NIS / m above the threshold re-initializes (counted), the window starts again."""
+    m, clouds = clip
+    tr = Tracker(PROFILE, TrackerConfig(observation="ours", nis_window=3, nis_threshold=1e-3))
+    statuses = [tr.step(int(m.t[i] * 1e9), _cloud(clouds[i])).status for i in range(7)]
+    assert tr.counters.reset_reasons.get("divergence") == 2
+    assert statuses.count("reinitialized_divergence") == 2 and statuses[:2] == ["ok", "ok"]
+    tr.reset()
+    assert not tr.initialized and len(tr._nis) == 0

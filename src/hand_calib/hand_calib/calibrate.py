@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import datetime as _dt
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
-from typing import Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,6 +33,7 @@ from hand_msgs_py.kinematics import HandKinematics
 from hand_msgs_py.profile import HandProfile, check_name, make_profile
 from hand_msgs_py.skeleton import FINGERS, JOINT_INDEX, KEYPOINT_INDEX, N_JOINTS, THUMB
 from hand_msgs_py.transforms import make_transform
+from hand_msgs_py.voxels import SIZE_RTOL, VoxelCloud
 
 from .config import CalibConfig
 from .errors import CalibInputError, FingerNeverMovesError, NoOpenHoldError, TooFewFramesError
@@ -69,16 +70,16 @@ class CalibrationResult:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-def track_phases(frames: Sequence[ArrayLike], voxel_size: float, config: CalibConfig,
+def track_phases(frames: Sequence[ArrayLike], leaf_size: float, config: CalibConfig,
                  progress: Progress | None = None) -> PhaseTracker:
     """Validate all frames and run the phase detection over them (the batch pass)."""
     if len(frames) < config.min_frames:
         raise TooFewFramesError(f"only {len(frames)} voxel frames; calibration needs at least {config.min_frames} "
                                 "(an open-hand hold, then every finger bending toward the palm in turn): record a "
                                 "longer calibration motion")
-    tracker = PhaseTracker(voxel_size, config)
+    tracker = PhaseTracker(leaf_size, config)
     for i, f in enumerate(frames):
-        tracker.add(check_frame(f, voxel_size, config, label=f"frame {i}"))
+        tracker.add(check_frame(f, leaf_size, config, label=f"frame {i}"))
         if progress:
             progress("phases", (i + 1) / len(frames))
     tracker.relabel()
@@ -102,8 +103,9 @@ def solve_palm(hand: HandInit, fits: dict[str, FingerFit]) -> tuple[F64, dict[st
 
     Unknowns: the wrist origin in the palm plane (x0, y0) and the four metacarpal lengths; residuals: the 8 in-plane
     MCP coordinates (the lateral ones down-weighted: a visual hull's finger axes are least reliable across the
-    palm) and the proximal end of the hull, which is the palm's wrist edge (this assumes no forearm in the hull).  The wrist x axis is the mean finger direction of the open hold (a free yaw trades against the
-    individual metacarpal lengths and is not observable from four MCPs).  Returns (T_world_wrist, lengths, rms residual in m).
+    palm) and the proximal end of the hull, which is the palm's wrist edge (this assumes no forearm in the hull).
+    The wrist x axis is the mean finger direction of the open hold (a free yaw trades against the individual
+    metacarpal lengths and is not observable from four MCPs).  Returns (T_world_wrist, lengths, rms residual in m).
     """
     z = hand.palm_z
     x = hand.palm_x
@@ -156,7 +158,7 @@ def open_pose(hand: HandInit, wrist: F64) -> F64:
 
 def fit_thumb_pose(hand: HandInit, profile: HandProfile, wrist: F64, q: F64) -> F64:
     """Thumb joint angles of the open hold: the thumb bones placed as deep inside the open hull as they fit."""
-    h = hand.voxel_size
+    h = hand.leaf_size
     idx = lattice_indices(hand.open_points, h)
     box = Box.around(idx, h, pad=6)
     sdf = signed_distance(box.occupancy(idx), h)[None]
@@ -175,7 +177,8 @@ def fit_thumb_pose(hand: HandInit, profile: HandProfile, wrist: F64, q: F64) -> 
         d = sample(sdf, np.zeros(len(pts)), box.to_grid(pts), outside=0.05)
         return (d + 0.5 * profile.radii[THUMB][0]) / h
 
-    starts = [np.clip(np.array(s), lo, hi) for s in ((0.0, 0.17, 0.0, 0.0), (0.3, 0.3, 0.2, 0.2), (-0.2, 0.0, 0.0, 0.0))]
+    starts = [np.clip(np.array(s), lo, hi)
+              for s in ((0.0, 0.17, 0.0, 0.0), (0.3, 0.3, 0.2, 0.2), (-0.2, 0.0, 0.0, 0.0))]
     best = min((least_squares(fun, s, bounds=(lo, hi), loss="soft_l1", max_nfev=60) for s in starts),
                key=lambda r: r.cost)
     out = q.copy()
@@ -183,14 +186,31 @@ def fit_thumb_pose(hand: HandInit, profile: HandProfile, wrist: F64, q: F64) -> 
     return out
 
 
-def calibrate_frames(frames: Sequence[ArrayLike], voxel_size: float, name: str, config: CalibConfig | None = None,
+def calibrate_clouds(clouds: Sequence[VoxelCloud], name: str, config: CalibConfig | None = None, source: str = "",
+                     stamps_ns: Sequence[int] | None = None, progress: Progress | None = None,
+                     scale_lengths: float | F64 = 1.0) -> CalibrationResult:
+    """Calibrate a user's hand from the carver's voxel clouds of a calibration motion (one leaf size throughout).
+
+    The same as :func:`calibrate_frames` on the clouds' centres; clouds of different leaf sizes are refused
+    (``bad_leaf_size``).
+    """
+    sizes = [c.leaf_size for c in clouds if len(c)]
+    if sizes and max(sizes) - min(sizes) > SIZE_RTOL * max(sizes):
+        raise CalibInputError("bad_leaf_size", f"the clouds mix leaf sizes {min(sizes):.6g} to {max(sizes):.6g} m; "
+                                               "record the session with one carver leaf_size")
+    return calibrate_frames([c.centres for c in clouds], max(sizes) if sizes else 0.0, name, config, source,
+                            stamps_ns, progress, scale_lengths)
+
+
+def calibrate_frames(frames: Sequence[ArrayLike], leaf_size: float, name: str, config: CalibConfig | None = None,
                      source: str = "", stamps_ns: Sequence[int] | None = None, progress: Progress | None = None,
-                     scale_lengths: float | ArrayLike = 1.0) -> CalibrationResult:
-    """Calibrate a user's hand from the voxel frames of a calibration motion (see the module docstring)."""
+                     scale_lengths: float | F64 = 1.0) -> CalibrationResult:
+    """Calibrate a user's hand from the voxel frames (``(N, 3)`` centres on the lattice of ``leaf_size``) of a
+    calibration motion (see the module docstring).  Every frame is checked first (:func:`check_frame`)."""
     config = config or CalibConfig()
     check_name(name)
     t0 = time.perf_counter()
-    tracker = track_phases(frames, voxel_size, config, progress)
+    tracker = track_phases(frames, leaf_size, config, progress)
     t1 = time.perf_counter()
     hand = initialize(tracker, scale_lengths)
     fits: dict[str, FingerFit] = {}
@@ -200,7 +220,10 @@ def calibrate_frames(frames: Sequence[ArrayLike], voxel_size: float, name: str, 
             progress("fit", (i + 1) / len(FINGERS))
     t2 = time.perf_counter()
     wrist, l1, palm_rms = solve_palm(hand, fits)
-    links = {f: (l1[f], *(float(v) for v in fits[f].lengths)) for f in FINGERS}
+    links: dict[str, tuple[float, float, float, float]] = {}
+    for f in FINGERS:
+        proximal, middle, distal = (float(v) for v in fits[f].lengths)
+        links[f] = (l1[f], proximal, middle, distal)
     for f, ls in links.items():
         if min(ls) <= 0.003:
             raise CalibInputError("fit_failed", f"{f}: fitted link lengths {np.round(np.array(ls) * 1000, 1)} mm "
@@ -218,21 +241,22 @@ def calibrate_frames(frames: Sequence[ArrayLike], voxel_size: float, name: str, 
     surface_pts = hand.open_points
     phantom = np.concatenate([fits[f].phantom for f in FINGERS])
     if config.carve_surface and len(phantom):
-        gone = np.isin(index_keys(lattice_indices(surface_pts, voxel_size)),
-                       index_keys(lattice_indices(phantom, voxel_size)))
+        gone = np.isin(index_keys(lattice_indices(surface_pts, leaf_size)),
+                       index_keys(lattice_indices(phantom, leaf_size)))
         surface_pts = surface_pts[~gone]
     labels = assign_links(surface_pts, hand, fits, profile, q_open, wrist)
-    profile.surface = build_surface(surface_pts, labels, profile, q_open, wrist, voxel_size)
+    profile.surface = build_surface(surface_pts, labels, profile, q_open, wrist, leaf_size)
     t3 = time.perf_counter()
     mv = tracker.moving_frames()
     overlaps = np.concatenate([fits[f].overlap for f in FINGERS])
     profile.fit = {
         "method": "per-finger least squares on signed distance fields (Eq. 3.1 overlap reported)",
         "model": model_for(hand, config), "hull_bulge": hand.bulge,
-        "frames": len(frames), "open_hold_frames": tracker.hold_frames, "voxel_size": float(voxel_size),
+        "frames": len(frames), "open_hold_frames": tracker.hold_frames, "leaf_size": float(leaf_size),
         "overlap_mean": float(overlaps.mean()), "overlap_min": float(overlaps.min()),
         "palm_rms_mm": palm_rms * 1000.0, "girth_factor": girth,
-        "surface_voxels": int(len(surface_pts)), "phantom_voxels_removed": int(len(hand.open_points) - len(surface_pts)),
+        "surface_voxels": int(len(surface_pts)),
+        "phantom_voxels_removed": int(len(hand.open_points) - len(surface_pts)),
         "fingers": {f: {"overlap_mean": float(fits[f].overlap.mean()), "overlap_min": float(fits[f].overlap.min()),
                         "overlap_start": float(fits[f].overlap_init.mean()), "rms_mm": fits[f].rms_mm,
                         "frames_used": len(fits[f].frames), "moving_frames": len(mv[f]), "nfev": fits[f].nfev,
@@ -242,6 +266,6 @@ def calibrate_frames(frames: Sequence[ArrayLike], voxel_size: float, name: str, 
     }
     stamp = {} if not stamps_ns else {"first_stamp_ns": int(stamps_ns[0]), "last_stamp_ns": int(stamps_ns[-1])}
     profile.provenance = {"software": "hand_calib", "software_version": software_version(), "source": source,
-                          "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), **stamp}
+                          "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"), **stamp}
     return CalibrationResult(profile, fits, tracker, hand, wrist, q_open,
                              {"phases_s": t1 - t0, "fit_s": t2 - t1, "surface_s": t3 - t2, "total_s": t3 - t0})

@@ -1,8 +1,8 @@
 """hand-calib: calibrate a user's hand model offline from a calibration bag (same result as the calibrator node).
 
-The bag's ``/hand/voxels`` are used when present; otherwise its camera images are carved with the carver node's own
-core (``hand_carver.core.CarverCore`` behind ``hand_carver.sync.StampSynchronizer``), so offline and live
-calibration see identical voxels.  Capture sets are thinned to ``--rate`` sets per second of stamp time.
+The bag's ``/hand/voxels`` are used when present; otherwise its camera images are carved by
+:class:`hand_carver.offline.BagCarver` (the carver node's synchronizer and core), so offline and live calibration
+see identical voxels.  Capture sets are thinned to ``--rate`` sets per second of stamp time.
 """
 
 from __future__ import annotations
@@ -11,24 +11,25 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
-import numpy as np
-from sensor_msgs.msg import Image
 from tqdm import tqdm
 
+from hand_carver.config import CarverConfig
+from hand_carver.errors import CarverError
+from hand_carver.offline import BagCarver, bag_cameras
 from hand_msgs_py.bagio import BagReader
 from hand_msgs_py.contract import VOXELS_TOPIC
 from hand_msgs_py.convert import pointcloud2_to_voxels, stamp_to_ns
 from hand_msgs_py.errors import BagError, HandMsgsError
 from hand_msgs_py.profile import check_name, resolve_profile_path, save_profile
+from hand_msgs_py.voxels import VoxelCloud
 
-from .calibrate import CalibrationResult, calibrate_frames
+from .calibrate import CalibrationResult, calibrate_clouds
 from .config import CalibConfig
 from .errors import BagInputError, CalibError
-
-F32 = np.ndarray
 
 
 def _keep(stamp_ns: int, last: list[int], rate_hz: float) -> bool:
@@ -38,15 +39,19 @@ def _keep(stamp_ns: int, last: list[int], rate_hz: float) -> bool:
     return False
 
 
-def load_frames(bag: str | Path, rate_hz: float = 15.0, carver_params: dict[str, Any] | None = None,
-                progress: bool = True) -> tuple[list[F32], float, list[int], dict[str, Any]]:
-    """Voxel frames of a calibration bag: (frames, voxel size, stamps in ns, info about where they came from)."""
+def load_clouds(bag: str | Path, rate_hz: float = 15.0, carver_params: dict[str, Any] | None = None,
+                progress: bool = True) -> tuple[list[VoxelCloud], list[int], dict[str, Any]]:
+    """The voxel clouds of a calibration bag, thinned to ``rate_hz``: (clouds, stamps in ns, where they came from).
+
+    ``carver_params`` (flat carver parameter names) apply when the images are carved; ``num_cameras`` defaults to
+    the bag's.
+    """
     bag = Path(bag)
     t0 = time.perf_counter()
     with BagReader(bag) as reader:
-        topics = reader.topics
-        if VOXELS_TOPIC in topics:
-            frames, stamps, sizes = [], [], []
+        has_voxels = VOXELS_TOPIC in reader.topics
+        if has_voxels:
+            clouds, stamps = [], []
             kept: list[int] = []
             msgs = reader.messages([VOXELS_TOPIC])
             for _, _, _, msg in tqdm(msgs, desc=f"reading {bag.name}", unit="cloud", disable=not progress,
@@ -54,81 +59,37 @@ def load_frames(bag: str | Path, rate_hz: float = 15.0, carver_params: dict[str,
                 st = stamp_to_ns(msg.header.stamp)
                 if not _keep(st, kept, rate_hz):
                     continue
-                c, s = pointcloud2_to_voxels(msg)
-                frames.append(c)
+                try:
+                    clouds.append(VoxelCloud.from_sizes(*pointcloud2_to_voxels(msg)))
+                except HandMsgsError as exc:
+                    raise BagInputError(f"{bag}: {VOXELS_TOPIC} at {st} ns: {exc}") from exc
                 stamps.append(st)
-                if len(s):
-                    sizes.append(float(np.median(s)))
-            if not frames:
-                raise BagInputError(f"{bag}: {VOXELS_TOPIC} has no messages")
-            return frames, (float(np.median(sizes)) if sizes else 0.0), stamps, {
-                "input": VOXELS_TOPIC, "read_s": time.perf_counter() - t0}
-        return _carve_bag(reader, bag, rate_hz, carver_params or {}, progress, t0)
+    if has_voxels:
+        if not clouds:
+            raise BagInputError(f"{bag}: {VOXELS_TOPIC} has no messages")
+        return clouds, stamps, {"input": VOXELS_TOPIC, "read_s": time.perf_counter() - t0}
+    return _carve_bag(bag, rate_hz, carver_params or {}, progress, t0)
 
 
-def _carve_bag(reader: BagReader, bag: Path, rate_hz: float, params: dict[str, Any], progress: bool,
-               t0: float) -> tuple[list[F32], float, list[int], dict[str, Any]]:
-    from hand_carver.cli import camera_topics, route_camera_message
-    from hand_carver.config import CarverConfig
-    from hand_carver.core import CarverCore, SetResult
-    from hand_carver.errors import CarverError, FrameError
-    from hand_carver.sync import StampSynchronizer
-
-    p = dict(params)
-    ns = str(p.get("namespace", "/hand"))
-    cams = camera_topics(reader.topics, ns)
-    with_images = sorted(i for i, k in cams.items() if "image_raw" in k)
-    if not with_images:
-        raise BagInputError(f"{bag} has neither {VOXELS_TOPIC} nor {ns}/cam<i>/image_raw topics; topics: "
-                            f"{sorted(reader.topics)}")
-    p.setdefault("num_cameras", max(with_images) + 1)
+def _carve_bag(bag: Path, rate_hz: float, params: dict[str, Any], progress: bool, t0: float
+               ) -> tuple[list[VoxelCloud], list[int], dict[str, Any]]:
+    """Carve the bag's camera images with the carver's offline iterator."""
     try:
-        cfg = CarverConfig.from_flat(p)
+        config = None
+        if params:
+            p = dict(params)
+            p.setdefault("num_cameras", bag_cameras(bag, str(p.get("namespace", CarverConfig().namespace))))
+            config = CarverConfig.from_flat(p)
+        carver = BagCarver(bag, config, progress=progress, rate_hz=rate_hz)
+        carved = sorted(carver, key=lambda f: f.stamp_ns)
     except CarverError as exc:
-        raise BagInputError(f"carver parameters: {exc}") from exc
-    core = CarverCore(cfg, None)
-    route = {t: (kind, i) for i, kinds in cams.items() for kind, t in kinds.items() if i < cfg.num_cameras}
-    frames: list[F32] = []
-    stamps: list[int] = []
-    sizes: list[float] = []
-    kept: list[int] = []
-    clock = {"t": 0.0}
-    drops: dict[str, int] = {}
-
-    def handle(outcomes: list[tuple[int, Any]]) -> None:
-        for stamp, out in outcomes:
-            if isinstance(out, FrameError):
-                drops[out.reason] = drops.get(out.reason, 0) + 1
-                continue
-            assert isinstance(out, SetResult)
-            frames.append(out.carve.centres)
-            stamps.append(int(stamp))
-            sizes.append(float(out.carve.voxel_size))
-
-    def on_set(stamp_ns: int, images: list[Image]) -> None:
-        if _keep(int(stamp_ns), kept, rate_hz):
-            handle(core.submit(stamp_ns, images, clock["t"]))
-
-    sync = StampSynchronizer(cfg.num_cameras, on_set, cfg.sync_mode, cfg.sync_slop, cfg.sync_timeout,
-                             cfg.sync_queue_size, clock=lambda: clock["t"])
-    total = sum(reader.message_counts.get(t, 0) for t in route)
-    bar = tqdm(total=total, unit="msg", desc=f"carving {bag.name}", disable=not progress, file=sys.stderr)
-    for topic, _, t_ns, data in reader.raw_messages(list(route)):
-        bar.update(1)
-        clock["t"] = t_ns * 1e-9
-        kind, i = route[topic]
-        try:
-            route_camera_message(core, sync, kind, i, data, clock["t"], handle)
-        except FrameError as exc:
-            drops[exc.reason] = drops.get(exc.reason, 0) + 1
-    sync.flush()
-    handle(core.expire(float("inf")))
-    bar.close()
-    if not frames:
+        raise BagInputError(f"{bag} has neither {VOXELS_TOPIC} nor camera images the carver can use: {exc}"
+                            ) from exc
+    drops = carver.drops
+    if not carved:
         raise BagInputError(f"{bag}: no capture set could be carved (drops: {drops or 'none'}); check camera_info "
                             "and pose topics and the silhouettes")
-    order = np.argsort(stamps, kind="stable")
-    return ([frames[i] for i in order], float(np.median(sizes)), [stamps[i] for i in order],
+    return ([f.cloud for f in carved], [f.stamp_ns for f in carved],
             {"input": "carved camera images", "carve_drops": drops, "carve_s": time.perf_counter() - t0})
 
 
@@ -137,7 +98,7 @@ def calibrate_bag(bag: str | Path, name: str, config: CalibConfig | None = None,
                                                                                             dict[str, Any]]:
     """Load (or carve) a bag's frames and calibrate; returns the result and the loading info."""
     check_name(name)
-    frames, h, stamps, info = load_frames(bag, rate_hz, carver_params, progress)
+    clouds, stamps, info = load_clouds(bag, rate_hz, carver_params, progress)
     bar = tqdm(total=100, desc="calibrating", unit="%", disable=not progress, file=sys.stderr)
     weights = {"phases": 40.0, "fit": 60.0}
     done = {"phases": 0.0, "fit": 0.0}
@@ -148,7 +109,7 @@ def calibrate_bag(bag: str | Path, name: str, config: CalibConfig | None = None,
         bar.refresh()
 
     try:
-        res = calibrate_frames(frames, h, name, config, source=str(Path(bag).resolve()), stamps_ns=stamps,
+        res = calibrate_clouds(clouds, name, config, source=str(Path(bag).resolve()), stamps_ns=stamps,
                                progress=prog)
     finally:
         bar.close()
@@ -182,7 +143,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"hand-calib: error: {exc}", file=sys.stderr)
         return 2
     p = res.profile
-    print(f"wrote {path} (surface {p.surface_file}, {len(p.surface.points)} voxels)")
+    voxels = len(p.surface.points) if p.surface is not None else 0
+    print(f"wrote {path} (surface {p.surface_file}, {voxels} voxels)")
     print(f"{'finger':8s} {'CM-MCP':>7s} {'MCP-PIP':>8s} {'PIP-DIP':>8s} {'DIP-tip':>8s} {'overlap':>8s}  (mm)")
     for f, ls in p.links.items():
         ov = p.fit.get("fingers", {}).get(f, {}).get("overlap_mean")

@@ -1,59 +1,73 @@
-"""Calibration parameters, validated once (built from ROS parameters, CLI flags or defaults)."""
+"""Calibration parameters, validated once, and the calibrator node's parameters (:func:`node_params`).
+
+:class:`CalibConfig` holds the calibration's tunables, :class:`CalibratorNodeConfig` the node's topics and session
+settings; the node declares both from their field docstrings (descriptions and ranges), under their field names.
+"""
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields
-from typing import Any, Mapping
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
-from hand_msgs_py.contract import WORKSPACE_CENTRE, WORKSPACE_SIZE
+from hand_msgs_py.contract import USER_MODEL_TOPIC, VOXELS_TOPIC, WORKSPACE_CENTRE, WORKSPACE_SIZE
+from hand_msgs_py.params import ParamError, ParamSpec, check_fields, describe
 
 from .errors import CalibConfigError
+
+NODE_NAME = "calibrator"
+MODELS = ("auto", "hull", "core")
 
 
 @dataclass(frozen=True)
 class CalibConfig:
-    """Every tunable of the calibration.  Lengths in metres, angles in radians.
-
-    ``workspace_*``: the carving box; a hand whose voxels touch its faces is cut off (``outside_workspace``).
-    ``min_frames``: fewest frames a session needs.  ``open_iou``/``min_open_frames``: the open hold is the leading run
-    of frames whose voxel set overlaps the first frame's by at least ``open_iou`` (intersection over union).
-    ``move_fraction``: a frame shows a moving digit when at least this fraction of the open hand's voxels is vacated.
-    ``min_moving_frames``: frames a digit must move in to count as calibrated.  ``fit_frames``: frames per finger used
-    by the joint fit (spread over the finger's motion, most bent first).  ``inside_weight``: weight of model points
-    that fall deeper inside the observed hull than they were in the open hand (the hull bulges in concavities, so
-    this error is less trustworthy than a model point outside the hull).  ``joint_blend``: width (m) of the smooth
-    hand-over between two links' rotations at a joint during the fit.  ``max_nfev``: least-squares evaluations.
-    ``max_model_points``: surface points per finger in the fit (evenly thinned).
-    ``model``: the fit objective (``hull``: the open hull's surface must keep its signed depth in every frame;
-    ``core``: round cones of the measured girth x ``core_scale`` must lie inside every frame's hull, thesis Eq. 3.1;
-    ``auto``: ``hull`` when the open hull's finger cross-sections are round (bulge < ``auto_bulge``), else
-    ``core``).  ``proportion_prior``: weight of a weak prior on the distal/middle phalanx ratio (Table C.1 hands).
-    ``carve_surface``: drop open-hull finger voxels that the fitted motion refutes (see calibrate.py).
-    """
+    """Every tunable of the calibration (the calibrator node's calibration parameters).  Lengths in metres."""
 
     workspace_centre: tuple[float, float, float] = WORKSPACE_CENTRE
+    """m. Centre of the carving box; a hand whose voxels touch its faces is cut off (``outside_workspace``)."""
     workspace_size: tuple[float, float, float] = WORKSPACE_SIZE
+    """m. Edges of the carving box (one number: a cube). (0, 10]"""
     min_frames: int = 20
+    """Fewest voxel frames a session needs. [3, 100000]"""
     open_iou: float = 0.9
+    """The open hold is the leading run of frames overlapping the first by at least this IoU. [0, 1]"""
     min_open_frames: int = 5
+    """Shortest open hold, in frames (below ``min_frames``). [1, 10000]"""
     move_fraction: float = 0.01
+    """A frame shows a moving digit when at least this fraction of the open hand's voxels is vacated. [0, 0.5]"""
     min_moving_frames: int = 4
+    """Frames a digit must move in to count as calibrated. [1, 10000]"""
     fit_frames: int = 12
+    """Frames per finger used by the joint fit (spread over the finger's motion, most bent first). [2, 1000]"""
     max_model_points: int = 600
+    """Surface points per finger in the fit (evenly thinned). [50, 100000]"""
     inside_weight: float = 0.5
+    """Weight of model points deeper inside the observed hull than in the open hand (the hull bulges in
+    concavities, so this error is less trustworthy than a point outside the hull). [0, 1]"""
     joint_blend: float = 0.002
+    """m. Width of the smooth hand-over between two links' rotations at a joint during the fit. [0, 0.02]"""
     max_nfev: int = 40
+    """Least-squares function evaluations per fit stage. [1, 10000]"""
     loss_scale: float = 0.002
+    """m. Soft-L1 loss scale of the fit residuals. [1e-05, 0.05]"""
     max_voxels: int = 400_000
-    model: str = "auto"
+    """Larger clouds are refused as not a hand (``not_a_hand``). [100, 100000000]"""
+    model: str = field(default="auto", metadata={"choices": MODELS})
+    """Fit objective: ``hull`` (the open hull's surface keeps its signed depth in every frame), ``core`` (round
+    cones of the measured girth x ``core_scale`` lie inside every frame's hull, thesis Eq. 3.1) or ``auto``
+    (``hull`` when the open hull's finger cross-sections are round, bulge below ``auto_bulge``, else ``core``)."""
     auto_bulge: float = 1.4
+    """``auto``: dorso-palmar over lateral finger extent above which ``core`` is used. [1, 5]"""
     core_scale: float = 0.8
+    """``core``: cone girth as a fraction of the measured lateral girth. [0.3, 1.2]"""
     core_inside_weight: float = 0.0
+    """``core``: weight of core points deeper inside the hull than expected. [0, 1]"""
     proportion_prior: float = 0.15
+    """Weight of a weak prior on the distal/middle phalanx ratio (Table C.1 hands). [0, 10]"""
     carve_surface: bool = True
+    """Drop open-hull finger voxels that the fitted motion refutes (see hand_calib.calibrate)."""
 
     def __post_init__(self) -> None:
         for name in ("workspace_centre", "workspace_size"):
@@ -62,31 +76,22 @@ class CalibConfig:
                 v = np.repeat(v, 3)
             if v.size != 3 or not np.all(np.isfinite(v)):
                 raise CalibConfigError(name, f"must be 1 or 3 finite numbers, got {getattr(self, name)!r}")
-            if name == "workspace_size" and np.any(v <= 0):
-                raise CalibConfigError(name, f"must be positive, got {getattr(self, name)!r}")
             object.__setattr__(self, name, tuple(float(x) for x in v))
-        for name, lo in (("min_frames", 3), ("min_open_frames", 1), ("min_moving_frames", 1), ("fit_frames", 2), ("max_model_points", 50),
-                         ("max_nfev", 1), ("max_voxels", 100)):
-            v = getattr(self, name)
-            if int(v) != v or v < lo:
-                raise CalibConfigError(name, f"must be an integer >= {lo}, got {v!r}")
-        for name, lo, hi in (("open_iou", 0.0, 1.0), ("move_fraction", 0.0, 0.5), ("inside_weight", 0.0, 1.0),
-                             ("joint_blend", 0.0, 0.02), ("loss_scale", 1e-5, 0.05),
-                             ("proportion_prior", 0.0, 10.0), ("auto_bulge", 1.0, 5.0)):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
-                raise CalibConfigError(name, f"must be a number in [{lo}, {hi}], got {v!r}")
-        if self.model not in ("auto", "hull", "core"):
-            raise CalibConfigError("model", f"must be 'auto', 'hull' or 'core', got {self.model!r}")
-        if not (0.3 <= self.core_scale <= 1.2 and 0.0 <= self.core_inside_weight <= 1.0):
-            raise CalibConfigError("core_scale", f"core_scale must be in [0.3, 1.2] and core_inside_weight in "
-                                                 f"[0, 1], got {self.core_scale}, {self.core_inside_weight}")
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(f.default, int) and not isinstance(f.default, bool) and (
+                    isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v):
+                raise CalibConfigError(f.name, f"must be an integer, got {v!r}")
+        try:
+            check_fields(self)
+        except ParamError as exc:
+            raise CalibConfigError(exc.name, str(exc).split(": ", 1)[-1]) from exc
         if self.min_open_frames >= self.min_frames:
             raise CalibConfigError("min_open_frames", f"{self.min_open_frames} must be below min_frames "
                                                       f"({self.min_frames})")
 
     @staticmethod
-    def from_mapping(values: Mapping[str, Any]) -> "CalibConfig":
+    def from_mapping(values: Mapping[str, Any]) -> CalibConfig:
         """Build from a plain mapping; unknown keys are an error naming the known ones."""
         known = {f.name for f in fields(CalibConfig)}
         unknown = set(values) - known
@@ -100,3 +105,41 @@ class CalibConfig:
         c = np.asarray(self.workspace_centre)
         s = np.asarray(self.workspace_size)
         return c - s / 2, c + s / 2
+
+
+#: The session settings the calibrator reads when a session starts or finishes (settable at run time).
+SESSION_PARAMS = ("profile_dir", "profile_name", "overwrite", "rate_hz", "max_session_frames")
+
+
+@dataclass(frozen=True)
+class CalibratorNodeConfig:
+    """The calibrator node's topics and session settings (its other parameters are :class:`CalibConfig`)."""
+
+    voxels_topic: str = VOXELS_TOPIC
+    """Voxel clouds (sensor_msgs/PointCloud2 with a size field) recorded during a session."""
+    user_model_topic: str = USER_MODEL_TOPIC
+    """Where the calibrated profile is published (YAML in a std_msgs/String, transient-local)."""
+    profile_dir: str = "profiles"
+    """Directory the profile is saved in (read when a session finishes)."""
+    profile_name: str = "user"
+    """Name of the profile to save, ``[A-Za-z0-9_-]+`` (read when a session finishes)."""
+    overwrite: bool = False
+    """Replace an existing profile of that name (read when a session finishes)."""
+    rate_hz: float = 15.0
+    """Hz. Clouds are thinned to this rate by their stamps (0 = keep all; read when a session starts). [0, 1000]"""
+    max_session_frames: int = 3000
+    """Most clouds one session keeps (read when a session starts). [1, 1000000]"""
+    diagnostics_period_s: float = 1.0
+    """s. Period of the /diagnostics message. (0, 60]"""
+
+    def __post_init__(self) -> None:
+        try:
+            check_fields(self)
+        except ParamError as exc:
+            raise CalibConfigError(exc.name, str(exc).split(": ", 1)[-1]) from exc
+
+
+def node_params() -> list[ParamSpec]:
+    """Every parameter the calibrator node declares: its own (:class:`CalibratorNodeConfig`), then the
+    calibration's (:class:`CalibConfig`), under their field names."""
+    return describe(CalibratorNodeConfig) + describe(CalibConfig)

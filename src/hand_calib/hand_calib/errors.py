@@ -19,7 +19,7 @@ class CalibInputError(CalibError, ValueError):
     """The voxel frames cannot be calibrated from; ``reason`` is a short machine-readable key.
 
     Reasons: ``too_few_frames``, ``empty_cloud``, ``non_finite_cloud``, ``outside_workspace``, ``no_open_hold``,
-    ``finger_never_moves``, ``bad_voxel_size``, ``not_a_hand``, ``fit_failed``.
+    ``finger_never_moves``, ``bad_leaf_size``, ``not_a_hand``, ``fit_failed``.
     """
 
     def __init__(self, reason: str, message: str) -> None:

@@ -158,7 +158,7 @@ def _tip_crossing(fi: FingerInit, box: Box, sdf_open: NDArray[np.float32], h: fl
 
 def fit_finger(fi: FingerInit, hand: HandInit, tracker: PhaseTracker, config: CalibConfig) -> FingerFit:
     """Fit one finger's joint positions and per-frame angles (see the module docstring)."""
-    h = hand.voxel_size
+    h = hand.leaf_size
     frames = pick_frames(tracker, fi.frames, config.fit_frames)
     pts = hand.open_points
     loc_all = fi.to_local(pts)
@@ -182,7 +182,7 @@ def fit_finger(fi: FingerInit, hand: HandInit, tracker: PhaseTracker, config: Ca
     frame_idx = []
     for k in frames:
         ik = keys_to_indices(tracker.frames[k])
-        lk = fi.to_local((ik + 0.5) * h)
+        lk = fi.to_local(np.asarray((ik + 0.5) * h, dtype=np.float64))
         near = ((np.abs(lk[:, 1]) < fi.radius + 3 * h) & (lk[:, 0] > u_m0 - reach) & (lk[:, 0] < fi.u_tip + 3 * h)
                 & (lk[:, 2] > -reach) & (lk[:, 2] < fi.radius + 3 * h))
         frame_idx.append(ik)

@@ -1,6 +1,6 @@
 """Voxel lattices: integer indices, occupancy grids and signed distance fields sampled with trilinear interpolation.
 
-Voxel centres from the carver and from the simulator lie on the world lattice ``(i + 0.5) * voxel_size``; this module
+Voxel centres from the carver and from the simulator lie on the world lattice ``(i + 0.5) * leaf_size``; this module
 maps them to integer indices, builds dense occupancy blocks over a common box, and turns each block into a signed
 distance field (negative inside, zero on the voxel faces) that can be sampled at arbitrary points.  The distance field
 is what makes the overlap objective of thesis Eq. 3.1 differentiable (see :mod:`hand_calib.fit`).
@@ -18,9 +18,9 @@ F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
 
 
-def lattice_indices(points: ArrayLike, voxel_size: float) -> I64:
+def lattice_indices(points: ArrayLike, leaf_size: float) -> I64:
     """(N, 3) integer lattice indices of voxel centres (``floor(p / h)``; centres sit at ``(i + 0.5) h``)."""
-    return np.floor(np.asarray(points, dtype=np.float64) / voxel_size).astype(np.int64)
+    return np.floor(np.asarray(points, dtype=np.float64) / leaf_size).astype(np.int64)
 
 
 def index_keys(idx: I64) -> NDArray[np.int64]:
@@ -44,11 +44,12 @@ class Box:
     h: float
 
     @staticmethod
-    def around(idx: I64, h: float, pad: int = 4) -> "Box":
+    def around(idx: I64, h: float, pad: int = 4) -> Box:
         """The smallest block holding ``idx`` (N, 3), grown by ``pad`` cells on each side."""
         lo = idx.min(axis=0) - pad
         hi = idx.max(axis=0) + pad
-        return Box(lo.astype(np.int64), tuple(int(v) for v in hi - lo + 1), float(h))
+        nx, ny, nz = (int(v) for v in hi - lo + 1)
+        return Box(lo.astype(np.int64), (nx, ny, nz), float(h))
 
     def occupancy(self, idx: I64) -> NDArray[np.bool_]:
         """Dense boolean block with the cells of ``idx`` set (indices outside the block are dropped)."""
@@ -65,7 +66,7 @@ class Box:
 
     def centres(self, idx: I64) -> F64:
         """World centres of lattice indices."""
-        return (idx + 0.5) * self.h
+        return np.asarray((idx + 0.5) * self.h, dtype=np.float64)
 
 
 def signed_distance(occ: NDArray[np.bool_], h: float) -> NDArray[np.float32]:

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from hand_msgs_py.skeleton import DIGITS, FINGERS, THUMB
 
 from .config import CalibConfig
-from .errors import EmptyCloudError, NonFiniteCloudError, OutsideWorkspaceError, CalibInputError
+from .errors import CalibInputError, EmptyCloudError, NonFiniteCloudError, OutsideWorkspaceError
 from .grid import index_keys, keys_to_indices, lattice_indices
 
 F64 = NDArray[np.float64]
@@ -34,17 +34,17 @@ PHASE_OPEN = "open_hold"
 PHASE_WAIT = "waiting"
 
 
-def check_frame(points: ArrayLike, voxel_size: float, config: CalibConfig, label: str = "frame") -> F64:
+def check_frame(points: ArrayLike, leaf_size: float, config: CalibConfig, label: str = "frame") -> F64:
     """Validate one voxel cloud: non-empty, finite, inside the workspace box, not absurdly large."""
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 3:
         raise CalibInputError("bad_cloud", f"{label}: voxel centres must be (N, 3), got shape {p.shape}")
-    if not (np.isfinite(voxel_size) and 1e-4 <= voxel_size <= 0.05):
-        raise CalibInputError("bad_voxel_size", f"{label}: voxel size {voxel_size} m is outside [0.0001, 0.05] m; "
-                                                "check the carver's leaf_size")
     if len(p) == 0:
         raise EmptyCloudError(f"{label}: the voxel cloud is empty -- no hand was carved; check that the hand is in "
                               "view of every camera and that the silhouettes are not blank")
+    if not (np.isfinite(leaf_size) and 1e-4 <= leaf_size <= 0.05):
+        raise CalibInputError("bad_leaf_size", f"{label}: leaf size {leaf_size} m is outside [0.0001, 0.05] m; "
+                                               "check the carver's leaf_size")
     if not np.all(np.isfinite(p)):
         bad = int(np.count_nonzero(~np.all(np.isfinite(p), axis=1)))
         raise NonFiniteCloudError(f"{label}: {bad} of {len(p)} voxel centres are NaN or infinite; the cloud is "
@@ -53,7 +53,7 @@ def check_frame(points: ArrayLike, voxel_size: float, config: CalibConfig, label
         raise CalibInputError("not_a_hand", f"{label}: {len(p)} voxels (> max_voxels {config.max_voxels}); this is "
                                             "not a hand -- check the silhouettes (background subtraction failed?)")
     lo, hi = config.workspace_bounds
-    margin = 0.75 * voxel_size
+    margin = 0.75 * leaf_size
     out = np.any((p < lo + margin) | (p > hi - margin), axis=1)
     if np.any(out):
         c = p.mean(axis=0)
@@ -64,9 +64,9 @@ def check_frame(points: ArrayLike, voxel_size: float, config: CalibConfig, label
     return p
 
 
-def frame_keys(points: F64, voxel_size: float) -> KEYS:
+def frame_keys(points: F64, leaf_size: float) -> KEYS:
     """Sorted unique lattice keys of a frame's voxels."""
-    return np.unique(index_keys(lattice_indices(points, voxel_size)))
+    return np.unique(index_keys(lattice_indices(points, leaf_size)))
 
 
 _NEIGHBOUR_OFFSETS = np.array([1 << 42, -(1 << 42), 1 << 21, -(1 << 21), 1, -1], dtype=np.int64)
@@ -125,7 +125,7 @@ class PalmAxes:
 class PhaseTracker:
     """Incremental phase detection (see the module docstring); ``add`` one frame at a time."""
 
-    voxel_size: float
+    leaf_size: float
     config: CalibConfig = field(default_factory=CalibConfig)
     frames: list[KEYS] = field(default_factory=list)
     infos: list[FrameInfo] = field(default_factory=list)
@@ -141,7 +141,7 @@ class PhaseTracker:
     def add(self, points: F64) -> FrameInfo:
         """Register one validated frame and return what it showed."""
         k = len(self.frames)
-        keys = frame_keys(points, self.voxel_size)
+        keys = frame_keys(points, self.leaf_size)
         self.frames.append(keys)
         if self.open_end is None:
             first = self.frames[0]
@@ -156,13 +156,34 @@ class PhaseTracker:
         self.infos.append(info)
         return info
 
+    @property
+    def palm(self) -> PalmAxes:
+        """The palm axes (set when the open hold ends)."""
+        if self.axes is None:
+            raise RuntimeError("the palm axes are known only once the open hold has ended")
+        return self.axes
+
+    @property
+    def hull_keys(self) -> KEYS:
+        """Lattice keys of the open hull (set when the open hold ends)."""
+        if self.open_keys is None:
+            raise RuntimeError("the open hull is known only once the open hold has ended")
+        return self.open_keys
+
+    @property
+    def hull_points(self) -> F64:
+        """Voxel centres of the open hull (set when the open hold ends)."""
+        if self.open_points is None:
+            raise RuntimeError("the open hull is known only once the open hold has ended")
+        return self.open_points
+
     def _close_open_hold(self, end: int) -> None:
         """The hold ended at frame ``end``: build the open hull and its unsigned PCA axes."""
         self.open_end = end
         hold = np.concatenate(self.frames[:end])
         uniq, counts = np.unique(hold, return_counts=True)
         self.open_keys = uniq[counts * 2 >= end]
-        pts = (keys_to_indices(self.open_keys) + 0.5) * self.voxel_size
+        pts = np.asarray((keys_to_indices(self.open_keys) + 0.5) * self.leaf_size, dtype=np.float64)
         self.open_points = pts
         c = pts.mean(axis=0)
         _, _, vt = np.linalg.svd(pts - c, full_matrices=False)
@@ -170,8 +191,8 @@ class PhaseTracker:
         self._refresh_ranges()
 
     def _refresh_ranges(self) -> None:
-        ax = self.axes
-        loc = ax.local(self.open_points)
+        ax = self.palm
+        loc = ax.local(self.hull_points)
         x0, x1 = float(loc[:, 0].min()), float(loc[:, 0].max())
         distal = loc[loc[:, 0] > x0 + 0.6 * (x1 - x0)]
         ax.x_range = (x0, x1)
@@ -183,16 +204,17 @@ class PhaseTracker:
         return len(self.frames) if self.open_end is None else self.open_end
 
     def _classify(self, k: int, keys: KEYS) -> FrameInfo:
-        vac_mask = ~np.isin(self.open_keys, keys, assume_unique=True)
-        add_mask = ~np.isin(keys, self.open_keys, assume_unique=True)
+        hull = self.hull_keys
+        vac_mask = ~np.isin(hull, keys, assume_unique=True)
+        add_mask = ~np.isin(keys, hull, assume_unique=True)
         nv, na = int(vac_mask.sum()), int(add_mask.sum())
-        if solid_count(self.open_keys[vac_mask]) < max(self.config.move_fraction * len(self.open_keys), 10):
+        if solid_count(hull[vac_mask]) < max(self.config.move_fraction * len(hull), 10):
             return FrameInfo(k, PHASE_WAIT, None, nv, na)
-        h = self.voxel_size
-        vc = self.open_points[vac_mask].mean(axis=0)
-        ac = ((keys_to_indices(keys[add_mask]) + 0.5) * h).mean(axis=0) if na else self.axes.centroid
-        self._x_sign_votes += float((vc - self.axes.centroid) @ self.axes.axes[0]) * nv
-        self._z_sign_votes += float((self.axes.centroid - ac) @ self.axes.axes[2]) * na
+        h = self.leaf_size
+        vc = self.hull_points[vac_mask].mean(axis=0)
+        ac = ((keys_to_indices(keys[add_mask]) + 0.5) * h).mean(axis=0) if na else self.palm.centroid
+        self._x_sign_votes += float((vc - self.palm.centroid) @ self.palm.axes[0]) * nv
+        self._z_sign_votes += float((self.palm.centroid - ac) @ self.palm.axes[2]) * na
         self._orient()
         digit = self.digit_of(vc)
         self._pending.append((k, vc, ac))
@@ -200,18 +222,18 @@ class PhaseTracker:
 
     def _orient(self) -> None:
         """Flip the PCA axes so x points to the fingers and z dorsal (y = z x x, toward the thumb of a right hand)."""
-        a = self.axes.axes
+        a = self.palm.axes
         x = a[0] * (1.0 if self._x_sign_votes >= 0 else -1.0)
         z = a[2] * (1.0 if self._z_sign_votes >= 0 else -1.0)
         y = np.cross(z, x)
         new = np.stack([x, y, z])
         if not np.allclose(new, a):
-            self.axes.axes = new
+            self.palm.axes = new
             self._refresh_ranges()
 
     def _is_thumb(self, c: F64) -> bool:
-        x0, x1 = self.axes.x_range
-        return bool(c[0] < x0 + 0.5 * (x1 - x0) or c[1] > self.axes.finger_y_range[1])
+        x0, x1 = self.palm.x_range
+        return bool(c[0] < x0 + 0.5 * (x1 - x0) or c[1] > self.palm.finger_y_range[1])
 
     def _nearest_finger(self, y: float) -> str:
         """Finger whose expected lateral position is nearest ``y`` (palm frame).
@@ -219,14 +241,14 @@ class PhaseTracker:
         The vacated centroid of a bending finger lies about half way along it, where the four fingers of a flat hand
         sit at (3/4, 1/4, -1/4, -3/4) x 0.6 of the half-breadth of the spread fingertips (measured distal band).
         """
-        ylo, yhi = self.axes.finger_y_range
+        ylo, yhi = self.palm.finger_y_range
         centre, half = 0.5 * (yhi + ylo), 0.5 * (yhi - ylo)
         expected = centre + half * 0.6 * np.array([0.75, 0.25, -0.25, -0.75])
         return FINGERS[int(np.argmin(np.abs(expected - y)))]
 
     def digit_of(self, vacated_centroid: F64) -> str:
         """The digit whose motion vacates voxels around ``vacated_centroid`` (world): the live, per-frame rule."""
-        c = self.axes.local(vacated_centroid[None])[0]
+        c = self.palm.local(vacated_centroid[None])[0]
         return THUMB if self._is_thumb(c) else self._nearest_finger(float(c[1]))
 
     def relabel(self) -> None:
@@ -242,7 +264,7 @@ class PhaseTracker:
         eps: list[list[tuple[int, F64]]] = []
         last = -10
         for k, vc, _ in self._pending:
-            c = self.axes.local(vc[None])[0]
+            c = self.palm.local(vc[None])[0]
             if eps and k - last <= 3 and abs(c[1] - np.mean([e[1][1] for e in eps[-1]])) < 0.008:
                 eps[-1].append((k, c))
             else:
@@ -255,7 +277,7 @@ class PhaseTracker:
             c = np.average(np.stack([c for _, c in ep]), axis=0, weights=w)
             ks = [k for k, _ in ep]
             if self._is_thumb(c):
-                labels.update({k: THUMB for k in ks})
+                labels.update(dict.fromkeys(ks, THUMB))
                 continue
             for g in groups:
                 if abs(g[0] - c[1]) < 0.006:
@@ -265,7 +287,7 @@ class PhaseTracker:
                 groups.append((float(c[1]), ks))
         if len(groups) == len(FINGERS):
             for f, (_, ks) in zip(FINGERS, sorted(groups, key=lambda g: -g[0])):
-                labels.update({k: f for k in ks})
+                labels.update(dict.fromkeys(ks, f))
         else:
             for y, ks in groups:
                 labels.update({k: self._nearest_finger(y) for k in ks})

@@ -70,7 +70,7 @@ class HandInit:
     palm_x: F64
     palm_z: F64
     open_points: F64
-    voxel_size: float
+    leaf_size: float
     bulge: float = 1.0
 
 
@@ -104,7 +104,8 @@ def _trace_finger(pts: F64, vac: F64, ax: PalmAxes, h: float) -> tuple[F64, F64,
     Start: the most distal voxels of the finger's vacated region (its tip).  Each 2-voxel slice
     across the palm x axis gives the run of occupied voxels through the previous centre, laterally (y) and
     dorso-palmarly (z); their midpoints are the next centre.  The trace stops where the lateral run widens past 1.8x
-    the median width so far (the web between the fingers) or its centre jumps sideways by more than 2.5 voxels.  Returns a point on the axis, the unit axis (distal),
+    the median width so far (the web between the fingers) or its centre jumps sideways by more than 2.5 voxels.
+    Returns a point on the axis, the unit axis (distal),
     the lateral half-width (girth radius), the axial coordinate of the web and the bulge (median dorso-palmar over
     lateral extent: about 1 for a true volume, 2-3 for the visual hull of a finger seen by oblique cameras).
     """
@@ -119,7 +120,9 @@ def _trace_finger(pts: F64, vac: F64, ax: PalmAxes, h: float) -> tuple[F64, F64,
     iz = np.round(loc[:, 2] / h).astype(int)
     order = np.argsort(ix, kind="stable")
     ixs = ix[order]
-    centres, widths, heights = [], [], []
+    centres: list[tuple[float, float, float]] = []
+    widths: list[float] = []
+    heights: list[float] = []
     s = int(np.floor(x_tip / (2 * h))) - 2
     while s > ixs[0]:
         a, b = np.searchsorted(ixs, [s, s + 1])
@@ -177,7 +180,7 @@ def initialize(tracker: PhaseTracker, scale_lengths: float | F64 = 1.0, flat_axe
                                     + f" never bend in the motion (need >= {tracker.config.min_moving_frames} "
                                     "frames each): repeat the calibration motion and bend every finger toward the "
                                     "palm in turn, one at a time")
-    h = tracker.voxel_size
+    h = tracker.leaf_size
     pts = tracker.open_points
     ax = tracker.axes
     mv = tracker.moving_frames()
@@ -187,8 +190,8 @@ def initialize(tracker: PhaseTracker, scale_lengths: float | F64 = 1.0, flat_axe
     for f in FINGERS:
         frames = mv[f]
         best = max(frames, key=lambda k: tracker.infos[k].vacated)
-        vmask = ~np.isin(tracker.open_keys, tracker.frames[best], assume_unique=True)
-        solid = solid_mask(tracker.open_keys[vmask])
+        vmask = ~np.isin(tracker.hull_keys, tracker.frames[best], assume_unique=True)
+        solid = solid_mask(tracker.hull_keys[vmask])
         vac = pts[vmask][solid] if solid.sum() >= 20 else pts[vmask]
         c, d, r_guess, u_web, bulge = _trace_finger(pts, vac, ax, h)
         lines[f] = (c, d, vac, frames, r_guess, u_web)
@@ -215,7 +218,6 @@ def initialize(tracker: PhaseTracker, scale_lengths: float | F64 = 1.0, flat_axe
         ey = np.cross(ez, d)
         rel = pts - c
         u = rel @ d
-        rad = np.linalg.norm(rel - u[:, None] * d, axis=1)
         uv = (vac - c) @ d
         near = (np.abs(rel @ ey) < 0.5 * radius) & (np.abs(rel @ ez) < 0.5 * radius)
         u_tip = float(u[near].max()) + 0.5 * h if near.any() else float(uv.max()) + 0.5 * h

@@ -36,7 +36,7 @@ F64 = NDArray[np.float64]
 def assign_links(points: F64, hand: HandInit, fits: dict[str, FingerFit], profile: HandProfile, q_open: F64,
                  wrist: F64) -> NDArray[np.int16]:
     """Link index (skeleton.LINK_NAMES) of every open-hand voxel (see the module docstring)."""
-    h = hand.voxel_size
+    h = hand.leaf_size
     labels = np.full(len(points), LINK_INDEX["palm"], dtype=np.int16)
     lat = np.stack([np.abs(hand.fingers[f].to_local(points)[:, 1]) for f in FINGERS])
     owner = np.argmin(lat, axis=0)
@@ -68,13 +68,13 @@ def assign_links(points: F64, hand: HandInit, fits: dict[str, FingerFit], profil
 
 
 def build_surface(points: F64, labels: NDArray[np.int16], profile: HandProfile, q_open: F64, wrist: F64,
-                  voxel_size: float) -> SurfaceModel:
+                  leaf_size: float) -> SurfaceModel:
     """Store every voxel in its link's local frame at the open pose (so FK at any pose moves it with the link)."""
     fk = HandKinematics(profile).fk(q_open[None], wrist[None])
     r = fk.link_R[0, labels]
     o = fk.link_p[0, labels]
     local = np.einsum("pji,pj->pi", r, points - o)
-    return SurfaceModel(local.astype(np.float32), labels, float(voxel_size))
+    return SurfaceModel(local.astype(np.float32), labels, float(leaf_size))
 
 
 def surface_points(surface: SurfaceModel, profile: HandProfile, q: F64, wrist: F64 | None) -> F64:

@@ -1,180 +1,186 @@
-"""The carver's validated configuration, built once from ROS parameters, a YAML file or keyword arguments.
+"""The carver's validated configuration and its ROS parameters, stated once.
 
-Everything the node, the CLI and the benchmark share lives here, so the two front doors cannot drift apart.
+:class:`CarverConfig` is what the node, ``hand-carve`` and the offline iterator share.  Its fields, with the
+docstrings below them, are the node's parameters (:func:`node_params`): the nested ``sync`` and ``silhouette``
+sections keep their dotted names (``sync.mode``, ``silhouette.threshold``), the carving section is flat
+(``leaf_size``, ``min_views``; the box is ``workspace.centre`` / ``workspace.size``) and the per-camera lists are
+``silhouette.methods`` / ``silhouette.bg_files``.  :meth:`CarverConfig.from_flat` builds the config from those flat
+names, so a ROS params file, ``hand-carve --set`` and the node read the same names.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field, fields
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import yaml
 
-from .errors import ConfigError
+from hand_msgs_py.params import ParamError, ParamSpec, build, check_kind, describe
+
+from .errors import ConfigError, check_config
 from .octree import CarveConfig
 from .silhouette import SilhouetteConfig
-from .sync import SYNC_MODES
+from .sync import SyncConfig
 
+NODE_NAME = "carver"
 IMAGE_QOS = ("sensor", "reliable")
+
+#: Parameter names that are not the dataclass path: the carving section is flat, the box is ``workspace.*``.
+_RENAMED = {"carve.workspace_centre": "workspace.centre", "carve.workspace_size": "workspace.size",
+            "silhouette_methods": "silhouette.methods", "silhouette_bg_files": "silhouette.bg_files"}
+_FIELD_PATH = {v: k for k, v in _RENAMED.items()}
+
+#: An empty array cannot be a ROS parameter default (rclpy would type it as a byte array, and a params file cannot
+#: hold an empty list), so such parameters are declared with this one-element placeholder, which means empty.
+_EMPTY: dict[str, list[Any]] = {"int_array": [0], "string_array": [""]}
 
 
 @dataclass(frozen=True)
 class CarverConfig:
-    """All carver parameters (see src/hand_carver/README.md for the table)."""
+    """Every carver parameter (see :func:`node_params` for their ROS names)."""
 
     num_cameras: int = 8
+    """Cameras cam0..cam{N-1}. [1, 64]"""
     namespace: str = "/hand"
+    """Namespace of the camera topics and of the voxel output."""
     rig_file: str = ""
-    sync_mode: str = "exact"
-    sync_slop: float = 0.005
-    sync_timeout: float = 1.0
-    sync_queue_size: int = 30
-    image_qos: str = "sensor"
+    """Rig YAML (hand_msgs_py.camera) to use instead of the camera_info/pose topics; empty: the topics."""
+    config_file: str = ""
+    """YAML with a per-camera ``silhouettes: {cam2: {method: color, ...}}`` section; empty: none."""
+    image_qos: str = field(default="sensor", metadata={"choices": IMAGE_QOS})
+    """QoS of the image and camera_info subscriptions: ``sensor`` (best effort, live cameras) or ``reliable``
+    (lock-step replay)."""
     image_queue_depth: int = 50
+    """Subscription depth of the image and camera_info topics. [1, 1000]"""
+    sync: SyncConfig = field(default_factory=SyncConfig)
     carve: CarveConfig = field(default_factory=CarveConfig)
-    silhouettes: tuple[SilhouetteConfig, ...] = ()
+    silhouette: SilhouetteConfig = field(default_factory=SilhouetteConfig)
+    silhouette_methods: tuple[str, ...] = ()
+    """One silhouette method per camera, overriding ``silhouette.method``; empty: every camera uses it."""
+    silhouette_bg_files: tuple[str, ...] = ()
+    """One background image per camera, overriding ``silhouette.bg_file``; empty: every camera uses it."""
     publish_surface: bool = False
+    """Also publish the surface voxels (at least one empty face neighbour) on ``{namespace}/voxels_surface``."""
     warn_throttle_s: float = 5.0
+    """s. One warning per drop reason per this long (every drop is counted in /diagnostics). [0, 3600]"""
     diagnostics_period_s: float = 1.0
+    """s. Period of the /diagnostics message. (0, 60]"""
+    silhouettes: tuple[SilhouetteConfig, ...] = field(default=(), metadata={"param": False})
+    """Per-camera silhouette settings: derived from ``silhouette``, the per-camera lists and ``config_file`` unless
+    given (one entry for every camera, or one per camera)."""
 
     def __post_init__(self) -> None:
-        if int(self.num_cameras) != self.num_cameras or self.num_cameras < 1:
-            raise ConfigError("num_cameras", f"must be an integer >= 1, got {self.num_cameras!r}")
+        if isinstance(self.num_cameras, bool) or int(self.num_cameras) != self.num_cameras:
+            raise ConfigError("num_cameras", f"must be an integer, got {self.num_cameras!r}")
         object.__setattr__(self, "num_cameras", int(self.num_cameras))
+        object.__setattr__(self, "image_queue_depth", int(self.image_queue_depth))
+        check_config(self)
         if not self.namespace.startswith("/"):
             raise ConfigError("namespace", f"must start with '/', got {self.namespace!r}")
         if self.rig_file and not Path(self.rig_file).is_file():
             raise ConfigError("rig_file", f"{self.rig_file} does not exist")
-        if self.sync_mode not in SYNC_MODES:
-            raise ConfigError("sync_mode", f"must be one of {SYNC_MODES}, got {self.sync_mode!r}")
-        for name in ("sync_slop", "sync_timeout", "warn_throttle_s", "diagnostics_period_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ConfigError(name, f"must be a finite number >= 0, got {v!r}")
-        if self.sync_timeout <= 0:
-            raise ConfigError("sync_timeout", f"must be > 0 seconds, got {self.sync_timeout!r}")
-        if self.diagnostics_period_s <= 0:
-            raise ConfigError("diagnostics_period_s", f"must be > 0 seconds, got {self.diagnostics_period_s!r}")
-        for name in ("sync_queue_size", "image_queue_depth"):
-            v = getattr(self, name)
-            if int(v) != v or v < 1:
-                raise ConfigError(name, f"must be an integer >= 1, got {v!r}")
-            object.__setattr__(self, name, int(v))
-        if self.image_qos not in IMAGE_QOS:
-            raise ConfigError("image_qos", f"must be one of {IMAGE_QOS}, got {self.image_qos!r}")
-        sils = tuple(self.silhouettes)
-        if len(sils) == 0:
-            sils = (SilhouetteConfig(),) * self.num_cameras
-        elif len(sils) == 1:
+        sils = tuple(self.silhouettes) or self._derive_silhouettes()
+        if len(sils) == 1:
             sils = sils * self.num_cameras
         if len(sils) != self.num_cameras:
             raise ConfigError("silhouettes", f"need 1 or num_cameras={self.num_cameras} entries, got {len(sils)}")
         object.__setattr__(self, "silhouettes", sils)
 
-    @classmethod
-    def from_flat(cls, params: Mapping[str, Any]) -> "CarverConfig":
-        """Build from flat parameter names (the node's ROS parameters; see :func:`flat_defaults`).
-
-        Per-camera silhouette overrides come from ``silhouette.methods`` (one method per camera) and from a
-        ``silhouettes`` section (``{cam2: {method: color, ...}}``) of the optional ``config_file`` YAML.
-        """
-        p = dict(params)
-        defaults = flat_defaults()
-        unknown = sorted(set(p) - set(defaults))
-        if unknown:
-            raise ConfigError(unknown[0], "unknown parameter")
-        merged = normalise_flat({**defaults, **p})
-        n = int(merged["num_cameras"])
-        carve = CarveConfig(
-            workspace_centre=tuple(merged["workspace.centre"]),
-            workspace_size=tuple(merged["workspace.size"]),
-            leaf_size=float(merged["leaf_size"]),
-            max_misses=int(merged["max_misses"]),
-            min_views=int(merged["min_views"]),
-            out_of_view=str(merged["out_of_view"]),
-        )
-        base = {k.split(".", 1)[1]: v for k, v in merged.items()
-                if k.startswith("silhouette.") and k not in ("silhouette.methods", "silhouette.bg_files")}
-        base["roi"] = tuple(base["roi"]) or None
-        methods = list(merged["silhouette.methods"]) or [base["method"]] * n
-        bg_files = list(merged["silhouette.bg_files"]) or [base["bg_file"]] * n
-        if len(methods) != n:
-            raise ConfigError("silhouette.methods", f"needs {n} entries (one per camera), got {len(methods)}")
-        if len(bg_files) != n:
-            raise ConfigError("silhouette.bg_files", f"needs {n} entries (one per camera), got {len(bg_files)}")
-        overrides: dict[str, Any] = {}
-        if merged["config_file"]:
-            path = Path(merged["config_file"])
-            if not path.is_file():
-                raise ConfigError("config_file", f"{path} does not exist")
-            try:
-                data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-            except yaml.YAMLError as exc:
-                raise ConfigError("config_file", f"{path} is not valid YAML: {exc}") from exc
-            overrides = dict(data.get("silhouettes", {}) or {})
-            bad = sorted(k for k in overrides if k not in [f"cam{i}" for i in range(n)])
-            if bad:
-                raise ConfigError(f"silhouettes.{bad[0]}", f"is not a camera of this {n}-camera rig")
-        sils = []
+    def _derive_silhouettes(self) -> tuple[SilhouetteConfig, ...]:
+        """One config per camera: ``silhouette``, then the per-camera lists, then the ``config_file`` section."""
+        n = self.num_cameras
+        base = self.silhouette
+        methods = list(self.silhouette_methods) or [base.method] * n
+        bg_files = list(self.silhouette_bg_files) or [base.bg_file] * n
+        for name, values in (("silhouette.methods", methods), ("silhouette.bg_files", bg_files)):
+            if len(values) != n:
+                raise ConfigError(name, f"needs {n} entries (one per camera), got {len(values)}")
+        overrides = self._config_file_overrides()
+        if not overrides and all(m == base.method for m in methods) and all(b == base.bg_file for b in bg_files):
+            return (base,)
+        out = []
         for i in range(n):
-            entry = {**base, "method": methods[i], "bg_file": bg_files[i]}
+            entry = {**dataclasses.asdict(base), "method": methods[i], "bg_file": bg_files[i],
+                     **(overrides.get(f"cam{i}") or {})}
             try:
-                entry.update(overrides.get(f"cam{i}", {}) or {})
-                sils.append(SilhouetteConfig.from_dict(entry))
+                out.append(SilhouetteConfig.from_dict(entry))
             except ConfigError as exc:
                 raise ConfigError(f"silhouette.cam{i}.{exc.field.split('.')[-1]}", str(exc)) from exc
-        return cls(
-            num_cameras=n,
-            namespace=str(merged["namespace"]),
-            rig_file=str(merged["rig_file"]),
-            sync_mode=str(merged["sync.mode"]),
-            sync_slop=float(merged["sync.slop"]),
-            sync_timeout=float(merged["sync.timeout"]),
-            sync_queue_size=int(merged["sync.queue_size"]),
-            image_qos=str(merged["image_qos"]),
-            image_queue_depth=int(merged["image_queue_depth"]),
-            carve=carve,
-            silhouettes=tuple(sils),
-            publish_surface=bool(merged["publish_surface"]),
-            warn_throttle_s=float(merged["warn_throttle_s"]),
-            diagnostics_period_s=float(merged["diagnostics_period_s"]),
-        )
+        return tuple(out)
+
+    def _config_file_overrides(self) -> dict[str, Any]:
+        """The ``silhouettes`` section of ``config_file`` (camera name -> silhouette keys); {} without a file."""
+        if not self.config_file:
+            return {}
+        path = Path(self.config_file)
+        if not path.is_file():
+            raise ConfigError("config_file", f"{path} does not exist")
+        try:
+            data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        except yaml.YAMLError as exc:
+            raise ConfigError("config_file", f"{path} is not valid YAML: {exc}") from exc
+        if not isinstance(data, Mapping):
+            raise ConfigError("config_file", f"{path} must hold a mapping")
+        overrides = dict(data.get("silhouettes", {}) or {})
+        cams = [f"cam{i}" for i in range(self.num_cameras)]
+        bad = sorted(k for k in overrides if k not in cams)
+        if bad:
+            raise ConfigError(f"silhouettes.{bad[0]}", f"is not a camera of this {self.num_cameras}-camera rig")
+        return overrides
+
+    @classmethod
+    def from_flat(cls, params: Mapping[str, Any]) -> CarverConfig:
+        """Build from flat parameter names (those of :func:`node_params`; missing names keep their defaults).
+
+        Unknown names, values of the wrong type and out-of-range values are a :class:`ConfigError` naming the
+        parameter; a placeholder (``[""]``, ``[0]``) of an array parameter means empty.
+        """
+        specs = {s.name: s for s in node_params()}
+        values: dict[str, Any] = {}
+        for name, value in params.items():
+            spec = specs.get(name)
+            if spec is None:
+                raise ConfigError(name, "unknown parameter")
+            if isinstance(value, tuple):
+                value = list(value)
+            try:
+                check_kind(spec, value)
+            except ParamError as exc:
+                raise ConfigError(name, str(exc).split(": ", 1)[-1]) from exc
+            if spec.kind in _EMPTY and value == _EMPTY[spec.kind]:
+                value = []
+            values[_FIELD_PATH.get(name, _field_path(name))] = value
+        try:
+            built: CarverConfig = build(cls, values)
+        except ParamError as exc:
+            raise ConfigError(_ros_name(exc.name), str(exc).split(": ", 1)[-1]) from exc
+        return built
 
 
-def flat_defaults() -> dict[str, Any]:
-    """Every flat parameter name with its default value (and thereby its type)."""
-    c = CarveConfig()
-    s = SilhouetteConfig()
-    out: dict[str, Any] = {
-        "num_cameras": 8,
-        "namespace": "/hand",
-        "rig_file": "",
-        "config_file": "",
-        "sync.mode": "exact",
-        "sync.slop": 0.005,
-        "sync.timeout": 1.0,
-        "sync.queue_size": 30,
-        "image_qos": "sensor",
-        "image_queue_depth": 50,
-        "workspace.centre": list(c.workspace_centre),
-        "workspace.size": list(c.workspace_size),
-        "leaf_size": c.leaf_size,
-        "max_misses": c.max_misses,
-        "min_views": c.min_views,
-        "out_of_view": c.out_of_view,
-        "publish_surface": False,
-        "warn_throttle_s": 5.0,
-        "diagnostics_period_s": 1.0,
-        "silhouette.methods": [""],
-        "silhouette.bg_files": [""],
-    }
-    for f in fields(SilhouetteConfig):
-        v = getattr(s, f.name)
-        if f.name == "roi":
-            v = [0]
-        out[f"silhouette.{f.name}"] = list(v) if isinstance(v, tuple) else v
+def _ros_name(path: str) -> str:
+    """The parameter name of a dataclass path (``carve.leaf_size`` -> ``leaf_size``)."""
+    return _RENAMED.get(path, path.removeprefix("carve."))
+
+
+def _field_path(name: str) -> str:
+    """The dataclass path of a parameter name (the inverse of :func:`_ros_name`)."""
+    carve = {f.name for f in dataclasses.fields(CarveConfig)}
+    return f"carve.{name}" if name in carve else name
+
+
+def node_params() -> list[ParamSpec]:
+    """Every parameter the carver node declares, with its ROS name, default, description and range."""
+    out = []
+    for s in describe(CarverConfig):
+        spec = dataclasses.replace(s, name=_ros_name(s.name))
+        if spec.kind in _EMPTY and spec.default == []:
+            placeholder = _EMPTY[spec.kind]
+            spec = dataclasses.replace(spec, default=list(placeholder),
+                                       description=f"{spec.description} Declared as {placeholder} (empty).")
+        out.append(spec)
     return out
 
 
@@ -182,8 +188,7 @@ def flatten_params(data: Mapping[str, Any]) -> dict[str, Any]:
     """A parameter mapping in any of three shapes -> flat dotted names.
 
     Accepts flat names (``{"sync.mode": "exact"}``), nested sections (``{"sync": {"mode": "exact"}}``) and a ROS 2
-    params file (``{"carver": {"ros__parameters": {...}}}``).  ``silhouettes`` (the per-camera section of a
-    ``config_file``) is not a parameter and is rejected here.
+    params file (``{"carver": {"ros__parameters": {...}}}`` or ``/**/carver``).
     """
     if len(data) == 1:
         (only,) = data.values()
@@ -200,15 +205,4 @@ def flatten_params(data: Mapping[str, Any]) -> dict[str, Any]:
                 out[name] = v
 
     walk("", data)
-    return out
-
-
-def normalise_flat(params: Mapping[str, Any]) -> dict[str, Any]:
-    """Undo ROS parameter placeholders: ``[""]`` string arrays and ``[0]`` roi mean 'not set'."""
-    out = dict(params)
-    for key in ("silhouette.methods", "silhouette.bg_files"):
-        if key in out and list(out[key]) == [""]:
-            out[key] = []
-    if "silhouette.roi" in out and list(out["silhouette.roi"]) == [0]:
-        out["silhouette.roi"] = []
     return out

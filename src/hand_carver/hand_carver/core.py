@@ -10,16 +10,20 @@ from __future__ import annotations
 
 import time
 from collections import Counter
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hand_msgs_py.camera import Camera, Intrinsics, Rig
-from hand_msgs_py.contract import WORLD_FRAME, camera_name, optical_frame
-from hand_msgs_py.convert import IMAGE_ENCODINGS, camera_info_to_intrinsics, image_to_numpy, transform_to_matrix
-from hand_msgs_py.errors import ConversionError, HandMsgsError
+from hand_msgs_py.contract import camera_name
+from hand_msgs_py.convert import IMAGE_ENCODINGS, image_to_numpy
+from hand_msgs_py.errors import ConversionError
+from hand_msgs_py.rig_assembly import CalibrationMessageError, RigAssembler
+from hand_msgs_py.voxels import VoxelCloud
 
 from .config import CarverConfig
 from .errors import CarveInputError, FrameError, SilhouetteError
@@ -42,6 +46,11 @@ class SetResult:
     surface: NDArray[np.float32] | None
     stage_ms: dict[str, float] = field(default_factory=dict)
 
+    @property
+    def cloud(self) -> VoxelCloud:
+        """The carved voxels (one leaf size): what ``/hand/voxels`` carries."""
+        return self.carve.cloud
+
 
 def decode_image(msg: Any, intr: Intrinsics | None, cam: int) -> NDArray:
     """Validate and decode one sensor_msgs/Image against its camera's intrinsics; FrameError says what is wrong."""
@@ -60,7 +69,8 @@ def decode_image(msg: Any, intr: Intrinsics | None, cam: int) -> NDArray:
 
 
 class CarverCore:
-    """Calibration (from a rig or from camera_info/pose messages) plus extractors and the carver."""
+    """Calibration (a fixed rig, or camera_info/pose messages through a :class:`RigAssembler`), the silhouette
+    extractors and the carver."""
 
     def __init__(self, config: CarverConfig, rig: Rig | None = None) -> None:
         self.config = config
@@ -68,10 +78,8 @@ class CarverCore:
         if rig is not None and len(rig) != n:
             raise CarveInputError(f"rig has {len(rig)} cameras but num_cameras is {n}")
         self.rig = rig
-        self.intrinsics: list[Intrinsics | None] = [c.intrinsics for c in rig.cameras] if rig else [None] * n
-        self.poses: list[NDArray[np.float64] | None] = [c.T_world_cam for c in rig.cameras] if rig else [None] * n
-        self.calib_error: list[tuple[str, str] | None] = [None] * n
-        self._cameras: list[Camera | None] = list(rig.cameras) if rig else [None] * n
+        self.assembler = RigAssembler(n)
+        """The cameras assembled from the calibration topics (unused with a fixed ``rig``)."""
         self.extractors = [SilhouetteExtractor(s, camera_name(i)) for i, s in enumerate(config.silhouettes)]
         self.carver = Carver(config.carve)
         self.drops: Counter[str] = Counter()
@@ -85,62 +93,23 @@ class CarverCore:
     # ----------------------------------------------------------------------------------------------- calibration
 
     def set_camera_info(self, cam: int, msg: Any) -> None:
-        """Take a sensor_msgs/CameraInfo for ``cam`` (ignored when a rig file is used); FrameError if unusable."""
-        if self.rig is not None:
-            return
-        try:
-            intr = camera_info_to_intrinsics(msg)
-        except HandMsgsError as exc:
-            self.calib_error[cam] = ("bad_camera_info", f"cam{cam}: bad CameraInfo: {exc}")
-            self.intrinsics[cam] = None
-            self._cameras[cam] = None
-            raise FrameError("bad_camera_info", self.calib_error[cam][1]) from exc
-        if self.calib_error[cam] is not None and self.calib_error[cam][0] == "bad_camera_info":
-            self.calib_error[cam] = None
-        if self.intrinsics[cam] is None or not _same_intrinsics(self.intrinsics[cam], intr):
-            self.intrinsics[cam] = intr
-            self._cameras[cam] = None
+        """Take a sensor_msgs/CameraInfo for ``cam`` (ignored with a fixed rig); FrameError if unusable."""
+        if self.rig is None:
+            with _as_frame_error():
+                self.assembler.set_camera_info(cam, msg)
 
     def set_pose(self, cam: int, msg: Any) -> None:
-        """Take a geometry_msgs/TransformStamped world -> cam{i}_optical (ignored with a rig file)."""
-        if self.rig is not None:
-            return
-        child = str(getattr(msg, "child_frame_id", optical_frame(cam)))
-        parent = str(msg.header.frame_id) if hasattr(msg, "header") else WORLD_FRAME
-        try:
-            if child != optical_frame(cam):
-                raise ConversionError(f"child_frame_id is {child!r}, expected {optical_frame(cam)!r}")
-            if parent != WORLD_FRAME:
-                raise ConversionError(f"header.frame_id is {parent!r}, expected {WORLD_FRAME!r}")
-            T = transform_to_matrix(msg)
-        except (HandMsgsError, ValueError) as exc:
-            self.calib_error[cam] = ("bad_pose", f"cam{cam}: bad pose: {exc}")
-            self.poses[cam] = None
-            self._cameras[cam] = None
-            raise FrameError("bad_pose", self.calib_error[cam][1]) from exc
-        if self.calib_error[cam] is not None and self.calib_error[cam][0] == "bad_pose":
-            self.calib_error[cam] = None
-        if self.poses[cam] is None or not np.array_equal(self.poses[cam], T):
-            self.poses[cam] = T
-            self._cameras[cam] = None
+        """Take a geometry_msgs/TransformStamped world -> cam{i}_optical (ignored with a fixed rig)."""
+        if self.rig is None:
+            with _as_frame_error():
+                self.assembler.set_pose(cam, msg)
 
     def cameras(self) -> list[Camera]:
         """The calibrated cameras, or FrameError naming the first camera that lacks calibration."""
-        out = []
-        for i in range(self.config.num_cameras):
-            if self._cameras[i] is None:
-                if self.calib_error[i] is not None:
-                    raise FrameError(*self.calib_error[i])
-                if self.intrinsics[i] is None:
-                    raise FrameError("no_camera_info", f"cam{i}: no CameraInfo received yet")
-                if self.poses[i] is None:
-                    raise FrameError("no_pose", f"cam{i}: no pose received yet on its pose topic")
-                try:
-                    self._cameras[i] = Camera(camera_name(i), self.intrinsics[i], self.poses[i])
-                except HandMsgsError as exc:
-                    raise FrameError("bad_pose", f"cam{i}: {exc}") from exc
-            out.append(self._cameras[i])
-        return out
+        if self.rig is not None:
+            return list(self.rig.cameras)
+        with _as_frame_error():
+            return self.assembler.cameras()
 
     # ----------------------------------------------------------------------------------------------- processing
 
@@ -150,7 +119,7 @@ class CarverCore:
         :meth:`retry` and given up by :meth:`expire`; returns the outcomes available now, oldest first."""
         if self._deferred or not self._calibrated():
             missing = self._missing_calibration()
-            if missing is not None and len(self._deferred) < self.config.sync_queue_size:
+            if missing is not None and len(self._deferred) < self.config.sync.queue_size:
                 self._deferred.append((int(stamp_ns), images, now))
                 return self.retry(now)
         return self.retry(now) + [self._outcome(stamp_ns, images)]
@@ -167,7 +136,7 @@ class CarverCore:
         out: list[tuple[int, SetResult | FrameError]] = []
         keep = []
         for stamp, imgs, t in self._deferred:
-            if now - t > self.config.sync_timeout:
+            if now - t > self.config.sync.timeout:
                 out.append((stamp, self._outcome(stamp, imgs)[1]))
             else:
                 keep.append((stamp, imgs, t))
@@ -248,10 +217,16 @@ class CarverCore:
         for k, v in (sync_counts or {}).items():
             if k not in ("frames_in", "sets_out"):
                 out[f"sync.{k}"] = str(v)
-        for k, v in self.last_stage_ms.items():
-            out[k] = f"{v:.2f}"
+        for key, ms in self.last_stage_ms.items():
+            out[key] = f"{ms:.2f}"
         return out
 
 
-def _same_intrinsics(a: Intrinsics, b: Intrinsics) -> bool:
-    return (a.width, a.height) == (b.width, b.height) and np.array_equal(a.K, b.K) and np.array_equal(a.D, b.D)
+
+@contextmanager
+def _as_frame_error() -> Iterator[None]:
+    """Re-raise the rig assembler's refusals as the carver's FrameError (same reason key and message)."""
+    try:
+        yield
+    except CalibrationMessageError as exc:
+        raise FrameError(exc.reason, str(exc)) from exc

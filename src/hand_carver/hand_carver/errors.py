@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Any
+
+from hand_msgs_py.params import ParamError, check_fields
+
 
 class CarverError(Exception):
     """Base class for every error raised by hand_carver."""
@@ -13,6 +17,14 @@ class ConfigError(CarverError, ValueError):
     def __init__(self, field: str, message: str) -> None:
         super().__init__(f"carver parameter '{field}': {message}")
         self.field = field
+
+
+def check_config(instance: Any, prefix: str = "") -> None:
+    """Check a config dataclass's fields against their declared ranges and choices; :class:`ConfigError` if not."""
+    try:
+        check_fields(instance, prefix)
+    except ParamError as exc:
+        raise ConfigError(exc.name, str(exc).split(": ", 1)[-1]) from exc
 
 
 class CarveInputError(CarverError, ValueError):

@@ -7,54 +7,49 @@ Every bad input becomes a throttled warning and a counted drop in ``/diagnostics
 from __future__ import annotations
 
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TransformStamped
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
 from hand_msgs_py.camera import load_rig
 from hand_msgs_py.contract import DIAGNOSTICS_TOPIC, WORLD_FRAME, camera_info_topic, camera_pose_topic, image_topic
-from hand_msgs_py.qos import latched_qos, reliable_qos, sensor_qos
 from hand_msgs_py.convert import ns_to_stamp, stamp_to_ns, voxels_to_pointcloud2
 from hand_msgs_py.errors import HandMsgsError
+from hand_msgs_py.qos import latched_qos, reliable_qos, sensor_qos
+from hand_msgs_py.rosnode import declare_specs, main_of
 
-from .config import CarverConfig, flat_defaults
+from .config import NODE_NAME, CarverConfig, node_params
 from .core import CarverCore, SetResult
-from .errors import ConfigError, FrameError
+from .errors import CarverError, FrameError
 from .sync import StampSynchronizer
 
 SURFACE_SUFFIX = "_surface"
 
 
 class CarverNode(Node):
-    """The carver node; see src/hand_carver/README.md for parameters, topics and diagnostics keys."""
+    """The carver node: parameters from :mod:`hand_carver.config`; topics and diagnostics keys in the README."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("carver", **kwargs)
-        defaults = flat_defaults()
-        loose = ParameterDescriptor(dynamic_typing=True)     # 100 for a float parameter is fine; from_flat checks
-        for name, value in defaults.items():
-            self.declare_parameter(name, value, loose)
-        params = {name: self.get_parameter(name).value for name in defaults}
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare_specs(self, node_params())
         try:
-            self.cfg = CarverConfig.from_flat(params)
+            self.cfg = CarverConfig.from_flat(values)
             rig = load_rig(self.cfg.rig_file) if self.cfg.rig_file else None
             self.core = CarverCore(self.cfg, rig)
-        except (ConfigError, HandMsgsError, ValueError) as exc:
+        except (CarverError, HandMsgsError) as exc:
             self.get_logger().fatal(f"invalid configuration: {exc}")
             raise
         cfg = self.cfg
         n = cfg.num_cameras
         self._last_warn: dict[str, float] = {}
         self._drops_at_last_diag = 0
-        self.sync = StampSynchronizer(n, self._on_set, cfg.sync_mode, cfg.sync_slop, cfg.sync_timeout,
-                                      cfg.sync_queue_size, clock=time.monotonic, on_drop=self._on_sync_drop)
+        self.sync = StampSynchronizer.from_config(n, self._on_set, cfg.sync, clock=time.monotonic,
+                                                  on_drop=self._on_sync_drop)
         depth = cfg.image_queue_depth
         img_qos = sensor_qos(depth) if cfg.image_qos == "sensor" else reliable_qos(depth)
         ns = cfg.namespace
@@ -74,7 +69,7 @@ class CarverNode(Node):
         self.create_timer(cfg.diagnostics_period_s, self.publish_diagnostics)
         src = f"rig file {cfg.rig_file}" if rig is not None else "camera_info/pose topics"
         self.get_logger().info(f"carving {n} cameras ({src}), leaf {cfg.carve.leaf_size * 1e3:.1f} mm, "
-                               f"sync {cfg.sync_mode}, images {cfg.image_qos} QoS")
+                               f"sync {cfg.sync.mode}, images {cfg.image_qos} QoS")
 
     # ------------------------------------------------------------------------------------------------ inputs
 
@@ -114,9 +109,9 @@ class CarverNode(Node):
 
     def _publish(self, res: SetResult, stamp: Any) -> None:
         frame = WORLD_FRAME if self.core.rig is None else self.core.rig.frame_id
-        self.voxel_pub.publish(voxels_to_pointcloud2(res.carve.centres, res.carve.voxel_size, frame, stamp))
+        self.voxel_pub.publish(voxels_to_pointcloud2(res.carve.centres, res.carve.leaf_size, frame, stamp))
         if self.surface_pub is not None and res.surface is not None:
-            self.surface_pub.publish(voxels_to_pointcloud2(res.surface, res.carve.voxel_size, frame, stamp))
+            self.surface_pub.publish(voxels_to_pointcloud2(res.surface, res.carve.leaf_size, frame, stamp))
 
     def _on_sync_drop(self, reason: str, detail: str) -> None:
         self._warn(f"sync.{reason}", detail)
@@ -147,25 +142,13 @@ class CarverNode(Node):
 
 
 def make_node(overrides: dict[str, Any] | None = None, **kwargs: Any) -> CarverNode:
-    """A node with parameter overrides (flat names, as in the README), for tests and embedding."""
+    """A node with parameter overrides (the flat names of :func:`hand_carver.config.node_params`)."""
     params = [Parameter(k, value=v) for k, v in (overrides or {}).items()]
     return CarverNode(parameter_overrides=params, **kwargs)
 
 
-def main(args: list[str] | None = None) -> None:
-    """Console entry point ``carver``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CarverNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+main = main_of(CarverNode, "carver", fatal=(CarverError, HandMsgsError))
 
 
 if __name__ == "__main__":
-    main()
+    main(None)

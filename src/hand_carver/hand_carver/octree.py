@@ -29,18 +29,18 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from hand_msgs_py.camera import Camera, project_camera_points
-
 from hand_msgs_py.contract import WORKSPACE_CENTRE, WORKSPACE_SIZE
+from hand_msgs_py.voxels import VoxelCloud
 
-from .errors import CarveInputError, ConfigError
+from .errors import CarveInputError, ConfigError, check_config
 
 OUT_OF_VIEW_RULES = ("carve", "ignore")
 _CORNERS_I = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=np.int64)
@@ -53,13 +53,22 @@ class CarveConfig:
     """Carving parameters, validated once.  Lengths in metres."""
 
     workspace_centre: tuple[float, float, float] = WORKSPACE_CENTRE
+    """m. Centre of the carving box in ``world``."""
     workspace_size: tuple[float, float, float] = WORKSPACE_SIZE
+    """m. Edges of the carving box along x, y, z (one number: a cube). (0, 10]"""
     leaf_size: float = 0.002
+    """m. Edge of the octree's leaf voxels (the voxel edge of every cloud). (0, 0.05]"""
     max_misses: int = 0
+    """Tolerance: a voxel survives outside at most this many silhouettes. [0, 64]"""
     min_views: int = 2
-    out_of_view: str = "carve"
+    """A voxel must be seen by at least this many cameras. [1, 64]"""
+    out_of_view: str = field(default="carve", metadata={"choices": OUT_OF_VIEW_RULES})
+    """A camera that does not see a voxel (outside its image or closer than ``near``): ``carve`` counts it as a
+    miss (strict visual hull), ``ignore`` leaves it out of the vote."""
     near: float = 0.01
+    """m. A voxel closer than this in front of a camera is not seen by it. (0, 1]"""
     distortion_margin_px: float = 2.0
+    """px. Safety margin of the octant rectangles of distorted (plumb_bob) cameras. [0, 50]"""
 
     def __post_init__(self) -> None:
         c = np.asarray(self.workspace_centre, dtype=float).ravel()
@@ -70,24 +79,17 @@ class CarveConfig:
             s = np.repeat(s, 3)
         if s.size != 3 or not np.all(np.isfinite(s)) or np.any(s <= 0):
             raise ConfigError("workspace_size", f"must be 1 or 3 positive numbers, got {self.workspace_size!r}")
-        if not (math.isfinite(self.leaf_size) and self.leaf_size > 0):
-            raise ConfigError("leaf_size", f"must be positive, got {self.leaf_size!r}")
-        if np.max(s) / self.leaf_size > 4096:
-            raise ConfigError("leaf_size", f"{self.leaf_size} m gives more than 4096 leaves along one side of {s}")
-        if int(self.max_misses) != self.max_misses or self.max_misses < 0:
-            raise ConfigError("max_misses", f"must be a non-negative integer, got {self.max_misses!r}")
-        if int(self.min_views) != self.min_views or self.min_views < 1:
-            raise ConfigError("min_views", f"must be an integer >= 1, got {self.min_views!r}")
-        if self.out_of_view not in OUT_OF_VIEW_RULES:
-            raise ConfigError("out_of_view", f"must be one of {OUT_OF_VIEW_RULES}, got {self.out_of_view!r}")
-        if not (math.isfinite(self.near) and self.near > 0):
-            raise ConfigError("near", f"must be positive, got {self.near!r}")
-        if not (math.isfinite(self.distortion_margin_px) and self.distortion_margin_px >= 0):
-            raise ConfigError("distortion_margin_px", f"must be >= 0, got {self.distortion_margin_px!r}")
+        for name in ("max_misses", "min_views"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or int(v) != v:
+                raise ConfigError(name, f"must be an integer, got {v!r}")
         object.__setattr__(self, "workspace_centre", tuple(float(v) for v in c))
         object.__setattr__(self, "workspace_size", tuple(float(v) for v in s))
         object.__setattr__(self, "max_misses", int(self.max_misses))
         object.__setattr__(self, "min_views", int(self.min_views))
+        check_config(self)
+        if np.max(s) / self.leaf_size > 4096:
+            raise ConfigError("leaf_size", f"{self.leaf_size} m gives more than 4096 leaves along one side of {s}")
 
     @property
     def grid_shape(self) -> tuple[int, int, int]:
@@ -112,9 +114,14 @@ class CarveResult:
     """Occupied leaf centres in world coordinates, the leaf edge length, their grid indices and timing stats."""
 
     centres: NDArray[np.float32]
-    voxel_size: float
+    leaf_size: float
     indices: NDArray[np.int32]
     stats: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def cloud(self) -> VoxelCloud:
+        """The carved voxels as the graph's voxel-cloud value (float64 centres, one leaf size)."""
+        return VoxelCloud(np.asarray(self.centres, dtype=np.float64), self.leaf_size)
 
 
 class _ViewSet:
@@ -212,12 +219,13 @@ class _ViewSet:
         the octant test proved to lie inside the image skip the bounds checks.
         """
         if self.distorted[c]:
-            xt = np.stack([(blocks[:, a, None] + np.zeros(len(offs_local), np.int32)).ravel() for a in range(3)])
-            xt = xt.astype(np.float32) * np.float32(leaf)
+            xi = np.stack([(blocks[:, a, None] + np.zeros(len(offs_local), np.int32)).ravel() for a in range(3)])
+            xt = xi.astype(np.float32) * np.float32(leaf)
             xt += np.tile(offs_local.T, (1, len(blocks)))
-            seen, hit = self.camera_votes(xt, c, sil_flat, near)
+            seen_d, hit_d = self.camera_votes(xt, c, sil_flat, near)
             shape = (len(blocks), len(offs_local))
-            return seen.reshape(shape), hit.reshape(shape)
+            return seen_d.reshape(shape), hit_d.reshape(shape)
+        seen: NDArray[np.bool_] | None
         k = self.coef[c]
         t = self.coef_t[c]
         xb = blocks.astype(np.float32) * np.float32(leaf)              # (m, 3) block origin (local metres)
@@ -295,7 +303,7 @@ class Carver:
         stacked = _stack_silhouettes(sils, vs)
         # One integral image over the stacked silhouettes: row differences inside a camera's block cancel the
         # blocks above it, so each camera's rectangle sums stay exact.
-        sat_flat = cv2.integral(stacked, sdepth=cv2.CV_32S).reshape(-1)
+        sat_flat = np.asarray(cv2.integral(stacked, sdepth=cv2.CV_32S), dtype=np.int32).reshape(-1)
         sil_flat = stacked.reshape(-1).view(np.bool_)
         t1 = time.perf_counter()
 

@@ -15,16 +15,16 @@ elliptical ``open_ksize`` kernel, then closing with ``close_ksize`` (0 = off); c
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ConfigError, SilhouetteError
+from .errors import ConfigError, SilhouetteError, check_config
 
 METHODS = ("mask", "background", "color")
 COLOR_SPACES = ("hsv", "ycrcb")
@@ -35,60 +35,59 @@ BG_MODES = ("std", "absdiff")
 class SilhouetteConfig:
     """Validated silhouette parameters of one camera."""
 
-    method: str = "mask"
+    method: str = field(default="mask", metadata={"choices": METHODS})
+    """``mask``: the image is a silhouette (gray > ``threshold``); ``background``: subtraction against a learned or
+    loaded background; ``color``: a skin or chroma range."""
     threshold: float = 127.0
+    """``mask``: a gray value above this is hand. [0, 65535]"""
     bg_frames: int = 10
+    """``background``: frames to learn the background from (the hand must be absent). [1, 10000]"""
     bg_file: str = ""
-    bg_mode: str = "std"
+    """``background``: a background image file instead of learning one; empty: learn."""
+    bg_mode: str = field(default="std", metadata={"choices": BG_MODES})
+    """``std``: hand where ``|x - mean| > max(bg_k * std, bg_threshold)`` in any channel; ``absdiff``: where it
+    exceeds ``bg_threshold``."""
     bg_k: float = 3.0
+    """``background``, ``std`` mode: multiple of the per-pixel standard deviation. (0, 100]"""
     bg_threshold: float = 25.0
-    color_space: str = "hsv"
+    """``background``: smallest difference from the background that counts as hand. [0, 65535]"""
+    color_space: str = field(default="hsv", metadata={"choices": COLOR_SPACES})
+    """``color``: ``hsv`` (OpenCV ranges, H 0-179; a lower H above the upper H wraps around red) or ``ycrcb``."""
     lower: tuple[int, int, int] = (0, 40, 60)
+    """``color``: inclusive lower bound per channel. [0, 255]"""
     upper: tuple[int, int, int] = (25, 255, 255)
+    """``color``: inclusive upper bound per channel. [0, 255]"""
     open_ksize: int = 0
+    """px. Elliptical morphological opening kernel (0 = off). [0, 101]"""
     close_ksize: int = 0
+    """px. Elliptical morphological closing kernel, after the opening (0 = off). [0, 101]"""
     min_blob_area: int = 0
-    roi: tuple[int, int, int, int] | None = None
+    """px. 8-connected blobs smaller than this are removed (0 = keep all). [0, 10000000]"""
+    roi: tuple[int, ...] = ()
+    """px. ``[x, y, width, height]``: pixels outside are cleared; empty: the whole image."""
 
     def __post_init__(self) -> None:
         f = "silhouette"
-        if self.method not in METHODS:
-            raise ConfigError(f"{f}.method", f"must be one of {METHODS}, got {self.method!r}")
-        if not math.isfinite(self.threshold):
-            raise ConfigError(f"{f}.threshold", f"must be finite, got {self.threshold!r}")
-        if int(self.bg_frames) != self.bg_frames or self.bg_frames < 1:
-            raise ConfigError(f"{f}.bg_frames", f"must be an integer >= 1, got {self.bg_frames!r}")
-        if self.bg_mode not in BG_MODES:
-            raise ConfigError(f"{f}.bg_mode", f"must be one of {BG_MODES}, got {self.bg_mode!r}")
-        if not (math.isfinite(self.bg_k) and self.bg_k > 0):
-            raise ConfigError(f"{f}.bg_k", f"must be > 0, got {self.bg_k!r}")
-        if not (math.isfinite(self.bg_threshold) and self.bg_threshold >= 0):
-            raise ConfigError(f"{f}.bg_threshold", f"must be >= 0, got {self.bg_threshold!r}")
-        if self.color_space not in COLOR_SPACES:
-            raise ConfigError(f"{f}.color_space", f"must be one of {COLOR_SPACES}, got {self.color_space!r}")
         for name in ("lower", "upper"):
             v = tuple(getattr(self, name))
-            if len(v) != 3 or any(int(x) != x or not 0 <= x <= 255 for x in v):
+            if len(v) != 3 or any(isinstance(x, bool) or int(x) != x for x in v):
                 raise ConfigError(f"{f}.{name}", f"must be 3 integers in 0..255, got {v!r}")
             object.__setattr__(self, name, tuple(int(x) for x in v))
-        for name in ("open_ksize", "close_ksize", "min_blob_area"):
+        for name in ("bg_frames", "open_ksize", "close_ksize", "min_blob_area"):
             v = getattr(self, name)
-            if int(v) != v or v < 0:
-                raise ConfigError(f"{f}.{name}", f"must be a non-negative integer, got {v!r}")
+            if isinstance(v, bool) or int(v) != v:
+                raise ConfigError(f"{f}.{name}", f"must be an integer, got {v!r}")
             object.__setattr__(self, name, int(v))
-        if self.roi is not None and len(self.roi) == 0:
-            object.__setattr__(self, "roi", None)
-        if self.roi is not None:
-            r = tuple(self.roi)
-            if len(r) != 4 or any(int(x) != x for x in r) or r[0] < 0 or r[1] < 0 or r[2] <= 0 or r[3] <= 0:
-                raise ConfigError(f"{f}.roi", f"must be [x, y, width, height] with width, height > 0, got {r!r}")
-            object.__setattr__(self, "roi", tuple(int(x) for x in r))
+        r = tuple(self.roi or ())
+        if r and (len(r) != 4 or any(int(x) != x for x in r) or r[0] < 0 or r[1] < 0 or r[2] <= 0 or r[3] <= 0):
+            raise ConfigError(f"{f}.roi", f"must be [x, y, width, height] with width, height > 0, got {r!r}")
+        object.__setattr__(self, "roi", tuple(int(x) for x in r))
+        check_config(self, f"{f}.")
         if self.method == "background" and self.bg_file and not Path(self.bg_file).is_file():
             raise ConfigError(f"{f}.bg_file", f"background image {self.bg_file} does not exist")
-        object.__setattr__(self, "bg_frames", int(self.bg_frames))
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "SilhouetteConfig":
+    def from_dict(cls, data: Mapping[str, Any]) -> SilhouetteConfig:
         """Build from a mapping (YAML section); unknown keys are an error, not ignored."""
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(data) - known)
@@ -96,8 +95,8 @@ class SilhouetteConfig:
             raise ConfigError(f"silhouette.{unknown[0]}", f"unknown key; known keys: {sorted(known)}")
         kw = dict(data)
         for key in ("lower", "upper", "roi"):
-            if key in kw and kw[key] is not None:
-                kw[key] = tuple(kw[key])
+            if key in kw:
+                kw[key] = tuple(kw[key] or ())
         return cls(**kw)
 
 
@@ -145,17 +144,18 @@ class SilhouetteExtractor:
 
     def _learn(self, img: NDArray) -> None:
         x = img.astype(np.float64)
-        if self._sum is None:
-            self._sum = np.zeros_like(x)
-            self._sq = np.zeros_like(x)
-        elif self._sum.shape != x.shape:
-            raise SilhouetteError(f"{self.name}: background frame shape {x.shape} differs from {self._sum.shape}")
-        self._sum += x
-        self._sq += x * x
+        total, sq = self._sum, self._sq
+        if total is None or sq is None:
+            total, sq = np.zeros_like(x), np.zeros_like(x)
+        elif total.shape != x.shape:
+            raise SilhouetteError(f"{self.name}: background frame shape {x.shape} differs from {total.shape}")
+        total += x
+        sq += x * x
+        self._sum, self._sq = total, sq
         self._seen += 1
         if self._seen >= self.config.bg_frames:
-            mean = self._sum / self._seen
-            std = np.sqrt(np.maximum(self._sq / self._seen - mean * mean, 0.0))
+            mean = total / self._seen
+            std = np.sqrt(np.maximum(sq / self._seen - mean * mean, 0.0))
             c = self.config
             tol = np.maximum(c.bg_k * std, c.bg_threshold) if c.bg_mode == "std" else np.full_like(mean, c.bg_threshold)
             self._mean, self._tol = mean.astype(np.float32), tol.astype(np.float32)
@@ -167,18 +167,20 @@ class SilhouetteExtractor:
         img = np.asarray(image)
         if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] != 3):
             raise SilhouetteError(f"{self.name}: image must be (H, W) or (H, W, 3), got {img.shape}")
+        sil: NDArray[np.bool_]
         if c.method == "mask":
-            sil = _gray(img, encoding) > c.threshold
+            sil = np.asarray(_gray(img, encoding) > c.threshold)
         elif c.method == "background":
             rgb = img[..., ::-1] if (img.ndim == 3 and encoding == "bgr8") else img
-            if self._mean is None:
+            mean, tol = self._mean, self._tol
+            if mean is None or tol is None:
                 self._learn(rgb)
                 return None
-            if self._mean.shape != rgb.shape:
+            if mean.shape != rgb.shape:
                 raise SilhouetteError(f"{self.name}: image shape {rgb.shape} differs from the background "
-                                      f"{self._mean.shape}")
-            diff = cv2.absdiff(rgb.astype(np.float32), self._mean) > self._tol
-            sil = diff if diff.ndim == 2 else diff.any(axis=2)
+                                      f"{mean.shape}")
+            diff = np.asarray(cv2.absdiff(rgb.astype(np.float32), mean)) > tol
+            sil = diff if diff.ndim == 2 else np.asarray(diff.any(axis=2))
         else:
             if img.ndim != 3:
                 raise SilhouetteError(f"{self.name}: the color method needs an rgb8/bgr8 image, got {encoding}")
@@ -192,16 +194,16 @@ class SilhouetteExtractor:
             if c.color_space == "hsv" and lo[0] > hi[0]:
                 a = cv2.inRange(conv, lo, np.array([179, hi[1], hi[2]], np.uint8))
                 b = cv2.inRange(conv, np.array([0, lo[1], lo[2]], np.uint8), hi)
-                sil = (a | b) > 0
+                sil = (np.asarray(a) | np.asarray(b)) > 0
             else:
-                sil = cv2.inRange(conv, lo, hi) > 0
+                sil = np.asarray(cv2.inRange(conv, lo, hi)) > 0
         return self.clean(sil)
 
     def clean(self, sil: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """ROI, opening, closing and minimum blob area applied to a bool mask."""
         c = self.config
         out = sil
-        if c.roi is not None:
+        if c.roi:
             x, y, w, h = c.roi
             keep = np.zeros_like(out)
             keep[y:y + h, x:x + w] = out[y:y + h, x:x + w]
@@ -210,9 +212,9 @@ class SilhouetteExtractor:
             return np.ascontiguousarray(out)
         u8 = out.astype(np.uint8)
         if self._open is not None:
-            u8 = cv2.morphologyEx(u8, cv2.MORPH_OPEN, self._open)
+            u8 = np.asarray(cv2.morphologyEx(u8, cv2.MORPH_OPEN, self._open), dtype=np.uint8)
         if self._close is not None:
-            u8 = cv2.morphologyEx(u8, cv2.MORPH_CLOSE, self._close)
+            u8 = np.asarray(cv2.morphologyEx(u8, cv2.MORPH_CLOSE, self._close), dtype=np.uint8)
         if c.min_blob_area:
             n, labels, stats, _ = cv2.connectedComponentsWithStats(u8, connectivity=8)
             big = np.zeros(n, dtype=bool)

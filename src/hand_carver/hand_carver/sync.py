@@ -28,13 +28,33 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
-from .errors import SyncError
+from .errors import SyncError, check_config
 
 SYNC_MODES = ("exact", "approximate")
 DROP_REASONS = ("duplicate", "late", "superseded", "timeout", "overflow", "callback_error")
+
+
+@dataclass(frozen=True)
+class SyncConfig:
+    """How camera frames are grouped into capture sets (the carver's ``sync.*`` parameters)."""
+
+    mode: str = field(default="exact", metadata={"choices": SYNC_MODES})
+    """``exact``: frames join a set with exactly their stamp; ``approximate``: within ``slop`` of each other."""
+    slop: float = 0.005
+    """s. Approximate mode: the largest spread of one set's stamps (a spread of exactly ``slop`` still joins; the
+    set's stamp is its oldest frame's). [0, 1]"""
+    timeout: float = 1.0
+    """s. An incomplete set is dropped this long after its first frame (wall clock live, bag time offline).
+    (0, 60]"""
+    queue_size: int = 30
+    """Most incomplete sets pending at once; the oldest is dropped beyond. [1, 1000]"""
+
+    def __post_init__(self) -> None:
+        check_config(self, "sync.")
 
 
 @dataclass
@@ -81,12 +101,19 @@ class StampSynchronizer:
         self.queue_size = int(queue_size)
         self.clock = clock
         self.on_drop = on_drop
-        self.counts: dict[str, int] = {r: 0 for r in DROP_REASONS}
+        self.counts: dict[str, int] = dict.fromkeys(DROP_REASONS, 0)
         self.counts.update(frames_in=0, sets_out=0, time_reset=0)
         self.reset_after_ns = int(round(reset_after * 1e9))
         self.last_error: str = ""
         self._pending: list[_Pending] = []
         self._last_emitted: int | None = None
+
+    @classmethod
+    def from_config(cls, n: int, callback: Callable[[int, list[Any]], None], config: SyncConfig,
+                    clock: Callable[[], float] = time.monotonic,
+                    on_drop: Callable[[str, str], None] | None = None) -> StampSynchronizer:
+        """A synchronizer of ``n`` cameras with the mode, slop, timeout and queue size of ``config``."""
+        return cls(n, callback, config.mode, config.slop, config.timeout, config.queue_size, clock, on_drop)
 
     @property
     def pending(self) -> int:

@@ -10,7 +10,8 @@ bag's ground truth.  Writes ``OUTDIR/<bag>/{report.html, report.md, metrics.json
 into OUTDIR) and prints a summary table.  ``--check`` exits 6 naming every missed threshold.
 
 Exit codes: 0 ok, 2 bad options, 3 a graph process died, 4 corrupt bag, 5 cannot score, 6 check failed.
-``hand-eval --compare [BAG ...]`` is the thesis-baselines comparison (``python -m hand_eval.compare``).
+The replay itself (graph start, waiting for the subscriptions, the bag's rig as the tracker's ``rig_file``, play,
+drain, stop) is :class:`hand_eval.session.ReplaySession`, shared with the lab's graph benchmark.
 """
 
 from __future__ import annotations
@@ -20,40 +21,59 @@ import math
 import shlex
 import subprocess
 import sys
-import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import yaml
 
 from hand_msgs_py import contract as C
 from hand_msgs_py.atomic import atomic_write_text
-from hand_msgs_py.camera import save_rig
 from hand_msgs_py.errors import HandMsgsError
 from hand_msgs_py.profile import DIGITS, HandProfile, load_profile, profile_from_yaml, segments_of
 from hand_msgs_py.skeleton import DEFAULT_TRACKED_JOINTS, JOINT_NAMES, expand_joints
 
 from .collect import InputData, OutputData, diagnostic_counter, read_input, read_output, read_silhouettes
-from .errors import (CheckFailedError, HandEvalError, LaunchError, MetricsError, NodeDiedError, PlayerError,
-                     ThresholdsError)
-from .launcher import DEFAULT_GRAPH, Launcher, NodeSpec, apply_dds_profile, child_env, describe_exit, graph_specs
-from .metrics import (causal_chain, dropped_sets, joint_errors, link_errors, match_stamps, silhouette_and_xor,
-                      stage_latencies, wrist_errors)
+from .errors import (
+    CheckFailedError,
+    HandEvalError,
+    LaunchError,
+    MetricsError,
+    NodeDiedError,
+    PlayerError,
+    ThresholdsError,
+)
+from .launcher import DEFAULT_GRAPH, NodeSpec, apply_dds_profile, describe_exit, graph_specs
+from .metrics import (
+    causal_chain,
+    dropped_sets,
+    joint_errors,
+    link_errors,
+    match_stamps,
+    silhouette_and_xor,
+    stage_latencies,
+    wrist_errors,
+)
 from .player import PlayerConfig
-from .report import (SUMMARY_COLUMNS, md_table, plot_joints, plot_latency, plot_mae, plot_silhouettes, plot_wrist,
-                     summary_rows, summary_text, write_report)
+from .report import (
+    SUMMARY_COLUMNS,
+    md_table,
+    plot_joints,
+    plot_latency,
+    plot_mae,
+    plot_silhouettes,
+    plot_wrist,
+    summary_rows,
+    summary_text,
+    write_report,
+)
+from .session import STAGES, ReplaySession, apply_overrides, replay_overrides
 
 DEG = 180.0 / math.pi
-#: node parameters that select the hand profile (a built-in name, ``generic`` or a YAML path); --profile sets them
+#: node parameters that select the hand profile (a built-in name or a YAML path); --profile sets them
 PROFILE_PARAMS = (("tracker", "profile"), ("retargeter", "profile"))
-#: parameter overrides for replay (before the user's --set, which win): lose no image to best-effort QoS
-#: and the tracker's wall-clock input watchdog: in lock-step the evaluator, not a camera, sets the gaps between sets
-#: (a loaded machine makes them > 0.5 s), and a watchdog "tracking lost" makes the retargeter hold every input
-REPLAY_OVERRIDES = ("carver.image_qos=reliable", "tracker.sensor_timeout=30.0")
-#: pipeline stages whose output stamps are timed, in order, with the topic that marks each
-STAGES = (("carve", C.VOXELS_TOPIC), ("track", C.JOINT_STATES_TOPIC), ("retarget", C.ROBOT_COMMANDS_TOPIC))
 #: recorder segment length for evaluations: one MCAP file per replay of up to a minute, so Foxglove opens it as
 #: one file (the recorder's 1 s default bounds crash loss for live recording; a crashed evaluation is rerun anyway)
 RECORD_SPLIT_S = 60.0
@@ -117,8 +137,9 @@ def score(inp: InputData, out: OutputData, sent_wall: dict[int, float], profile:
           joints: Sequence[str] | None = None) -> tuple[dict[str, Any], dict[str, bytes]]:
     """Metrics dict and plots of one replay.
 
-    ``joints`` limits the MAE table to those names (None: every published joint).  Latency uses ``arrivals`` (topic -> stamp -> wall time seen by the evaluator's own subscriptions, the same
-    process and clock that sent the set) when given, else the recorder's receive times.
+    ``joints`` limits the MAE table to those names (None: every published joint).  Latency uses ``arrivals``
+    (topic -> stamp -> wall time seen by the evaluator's own subscriptions, the same process and clock that sent the
+    set) when given, else the recorder's receive times.
     """
     m: dict[str, Any] = {"sets_in_bag": len(inp.set_stamps), "sets_sent": len(sent_wall)}
     plots: dict[str, bytes] = {}
@@ -161,9 +182,9 @@ def score(inp: InputData, out: OutputData, sent_wall: dict[int, float], profile:
     m["latency_ms"] = lat
     m["latency_ms_median"] = lat["end_to_end"]["median"]
     m["latency_ms_p95"] = lat["end_to_end"]["p95"]
-    samples = {}
-    for name, topic in STAGES[-1:]:
-        samples["end_to_end"] = [times[topic][s] - sent_wall[s] for s in times.get(topic, {}) if s in sent_wall]
+    final = STAGES[-1][1]
+    samples: dict[str, Sequence[float]] = {
+        "end_to_end": [times[final][s] - sent_wall[s] for s in times.get(final, {}) if s in sent_wall]}
     plots["latency"] = plot_latency(samples)
     # dropped: no estimate or no command at all carried the set's stamp.  held: both came, but no command followed
     # the estimate (causal_chain) -- the retargeter held (e.g. tracking_ok false) and its watchdog's hold command,
@@ -195,7 +216,7 @@ def silhouettes(inp: InputData, out: OutputData, je: Any, profile: HandProfile, 
     pick = np.unique(np.linspace(0, len(stamps) - 1, min(n_frames, len(stamps))).round().astype(int))
     want = [int(stamps[i]) for i in pick]
     masks = read_silhouettes(bag, want, inp.n_cameras)
-    if not masks:
+    if not masks or inp.rig is None:
         return {}
     renderer = SilhouetteRenderer(inp.rig)
     iw, jw = match_stamps(want, out.wrist_stamps)
@@ -230,26 +251,9 @@ def _recorder_spec(rec_dir: Path, bag: Path, n_cams: int) -> NodeSpec:
                                  "--topics", *topics])
 
 
-def _node_overrides(specs: list[NodeSpec], sets: Sequence[str]) -> None:
-    for item in sets:
-        key, sep, value = item.partition("=")
-        node, dot, param = key.partition(".")
-        if not sep or not dot or not param:
-            raise LaunchError(f"--set expects NODE.PARAM=VALUE, got '{item}'")
-        hit = [s for s in specs if s.name == node]
-        if not hit:
-            raise LaunchError(f"--set {item}: node '{node}' is not launched ({', '.join(s.name for s in specs)})")
-        hit[0].argv += ["-p", f"{param}:={value}"]
-
-
 def replay(bag: Path, outdir: Path, args: argparse.Namespace,
            profile_arg: str | None) -> tuple[InputData, dict[int, float], dict[str, Any]]:
     """Run the graph + recorder, play ``bag`` through it, stop; returns inputs, send times and play stats."""
-    import rclpy
-    from rclpy.context import Context
-
-    from .player_node import BagPlayer
-
     inp = read_input(bag)
     rec_dir = outdir / "replay"
     nodes = [n.strip() for n in args.nodes.split(",") if n.strip()]
@@ -259,67 +263,31 @@ def replay(bag: Path, outdir: Path, args: argparse.Namespace,
         if not sep:
             raise LaunchError(f"--exec expects NAME=COMMAND, got '{item}'")
         specs.append(NodeSpec(name, shlex.split(cmd)))
-    sets = [s for s in REPLAY_OVERRIDES if s.split(".", 1)[0] in nodes]
-    sets += [f"{node}.num_cameras={inp.n_cameras}" for node in ("carver", "tracker") if node in nodes]
-    if inp.rig is not None and "tracker" in nodes:
-        # the tracker's silhouette observation needs the rig before the first voxels: the bag's rig as a file, so it
-        # does not wait for the camera_info that arrives with the first image set (and miss that set)
-        rig_path = outdir / "rig.yaml"
-        outdir.mkdir(parents=True, exist_ok=True)
-        save_rig(inp.rig, rig_path, overwrite=True)
-        sets.append(f"tracker.rig_file={rig_path}")
+    names = [s.name for s in specs]                  # an --exec named like a graph node takes its overrides too
+    sets = replay_overrides(names, inp.n_cameras, inp.rig, outdir)
     if profile_arg is not None:
-        sets += [f"{node}.{param}={profile_arg}" for node, param in PROFILE_PARAMS if node in nodes]
-    _node_overrides(specs, sets + list(args.set))
+        sets += [f"{node}.{param}={profile_arg}" for node, param in PROFILE_PARAMS if node in names]
+    apply_overrides(specs, sets + list(args.set))
     specs.append(_recorder_spec(rec_dir, bag, inp.n_cameras))
     outdir.mkdir(parents=True, exist_ok=True)
-    graph_log = open(outdir / "graph.log", "w", encoding="utf-8")
-    launcher = Launcher(specs, child_env(), sigint_timeout=args.shutdown_timeout, sigterm_timeout=2.0, out=graph_log)
-    ctx = Context()
-    rclpy.init(context=ctx)
-    player = None
-    stats = None
-    try:
-        launcher.start()
-        cfg = PlayerConfig(rate=args.rate, lockstep=not args.realtime, lockstep_timeout_s=args.lockstep_timeout,
-                           lockstep_warmup_s=args.lockstep_warmup, start_offset_s=args.start_offset,
-                           duration_s=args.duration,
-                           lockstep_window=args.lockstep_window)
-        bar = _progress(inp.set_stamps, bag.name, args.no_progress)
-        stop = threading.Event()
-
-        def on_frame(frame: Any) -> None:
-            if frame.is_set:
-                bar.update(1)
-                launcher.poll()
-                if launcher.failed is not None:
-                    stop.set()
-
-        player = BagPlayer(bag, cfg, exclude=[C.TF_STATIC_TOPIC], ack_topic=C.ROBOT_COMMANDS_TOPIC,
-                           ack_type=C.JOINT_STATE_MSGTYPE, context=ctx, progress=on_frame,
-                           extra_acks=[(C.JOINT_STATES_TOPIC, C.JOINT_STATE_MSGTYPE)],
-                           probes=[(C.VOXELS_TOPIC, C.POINTCLOUD_MSGTYPE), (C.JOINT_STATES_TOPIC, C.JOINT_STATE_MSGTYPE),
-                                   (C.ROBOT_COMMANDS_TOPIC, C.JOINT_STATE_MSGTYPE)],
-                           node_name="hand_eval_player", log=lambda s: graph_log.write(f"[player] {s}\n"))
-        _wait_graph(player, launcher, args.startup_timeout, tracker="tracker" in nodes)
-        stats = player.play(stop)
-        bar.close()
-        if launcher.failed is not None:
-            ev = launcher.failed
-            raise NodeDiedError(f"graph process '{ev.name}' died during the replay ({_exit(ev.returncode)}); "
-                                f"see {outdir / 'graph.log'}")
-        _drain(player, args.drain_s)
-    finally:
-        codes = launcher.shutdown()
-        if player is not None:
-            player.close()
-        rclpy.try_shutdown(context=ctx)
-        graph_log.close()
-    if codes.get("recorder", 0) != 0:
-        raise NodeDiedError(f"the recorder exited with {_exit(codes['recorder'])}; see {outdir / 'graph.log'}")
-    assert stats is not None
+    cfg = PlayerConfig(rate=args.rate, lockstep=not args.realtime, lockstep_timeout_s=args.lockstep_timeout,
+                       lockstep_warmup_s=args.lockstep_warmup, start_offset_s=args.start_offset,
+                       duration_s=args.duration, lockstep_window=args.lockstep_window)
+    bar = _progress(inp.set_stamps, bag.name, args.no_progress)
+    with open(outdir / "graph.log", "w", encoding="utf-8") as graph_log:
+        session = ReplaySession(bag, specs, cfg, graph_log, where=lambda: f"see {outdir / 'graph.log'}",
+                                startup_timeout=args.startup_timeout, shutdown_timeout=args.shutdown_timeout,
+                                drain_s=args.drain_s, progress=lambda f: bar.update(1) if f.is_set else None)
+        try:
+            res = session.run()
+        finally:
+            bar.close()
+    if res.exit_codes.get("recorder", 0) != 0:
+        raise NodeDiedError(f"the recorder exited with {_exit(res.exit_codes['recorder'])}; "
+                            f"see {outdir / 'graph.log'}")
+    stats = res.stats
     info = {"acked": stats.acked, "lockstep_timeouts": stats.timeouts, "wall_s": stats.wall_s,
-            "sets_per_s": stats.sets_per_s, "arrivals": player.arrivals}
+            "sets_per_s": stats.sets_per_s, "arrivals": res.arrivals}
     return inp, dict(stats.sent_wall), info
 
 
@@ -332,41 +300,6 @@ def _progress(stamps: Sequence[int], name: str, disable: bool) -> Any:
 
     return tqdm(total=len(stamps), desc=f"replay {name}", unit="set", disable=disable, file=sys.stderr,
                 leave=False)
-
-
-def _wait_graph(player: Any, launcher: Launcher, timeout_s: float, tracker: bool = False) -> None:
-    """Wait for carver + recorder on the images, the retargeter on the ack topic, the recorder on the outputs, and
-    (``tracker``) the tracker on the voxels: it starts last (compiled kernels, rig, profile), and a cloud published
-    before it subscribes is lost (volatile durability), which lock-step would then count as a dropped set."""
-    node = player.node
-
-    def recorder_ready() -> bool:
-        launcher.poll()
-        if launcher.failed is not None:
-            raise NodeDiedError(f"graph process '{launcher.failed.name}' died during start-up "
-                                f"({_exit(launcher.failed.returncode)})")
-        for topic in (C.ROBOT_COMMANDS_TOPIC, C.JOINT_STATES_TOPIC, C.WRIST_POSE_TOPIC, *player.triggers):
-            if not any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(topic)):
-                return False
-        if tracker and not any(i.node_name != "recorder" for i in node.get_subscriptions_info_by_topic(C.VOXELS_TOPIC)):
-            return False
-        # the graph's consumer of images (carver) besides the recorder
-        return player.pubs[player.triggers[0]].get_subscription_count() >= 2
-
-    try:
-        player.wait_for_graph(min_trigger_subs=1, ack_publishers=1, timeout_s=timeout_s, extra=recorder_ready)
-    except PlayerError as exc:
-        raise LaunchError(f"{exc}; the graph did not come up (see graph.log)") from None
-
-
-def _drain(player: Any, seconds: float) -> None:
-    """Wait up to ``seconds`` for the command of the last sent set, then a little for the recorder to catch up."""
-    last = max(player.core.stats.sent_wall, default=None)
-    end = time.monotonic() + seconds
-    cmds = player.arrivals.get(C.ROBOT_COMMANDS_TOPIC, {})
-    while last is not None and last not in cmds and time.monotonic() < end:
-        time.sleep(0.02)
-    time.sleep(min(0.3, seconds))
 
 
 def run_calibration(calib_bag: Path, name: str, outdir: Path, timeout_s: float = 240.0) -> Path:
@@ -455,10 +388,11 @@ def _render_profile(profile_arg: str | None, inp: InputData) -> HandProfile | No
 def build_parser() -> argparse.ArgumentParser:
     """Arguments of ``hand-eval``."""
     p = argparse.ArgumentParser(prog="hand-eval", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog=__doc__.split("\n\n", 1)[1])
     p.add_argument("bags", nargs="+", type=Path, help="rosbag2 bag directories with ground truth")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--profile", default=None, help="tracker profile: built-in name, 'generic' or a YAML path")
+    g.add_argument("--profile", default=None, help="tracker profile: built-in name or a YAML path")
     g.add_argument("--calibrate", type=Path, default=None, metavar="CALIB_BAG",
                    help="calibrate from this bag first (hand-calib) and track with the result")
     p.add_argument("--name", default="user1", help="profile name for --calibrate (default user1)")
@@ -491,12 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``hand-eval`` (``hand-eval --compare ...`` runs :mod:`hand_eval.compare` instead)."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["--compare"]:
-        from .compare import main as compare_main
-
-        return compare_main(argv[1:])
+    """Entry point of ``hand-eval``."""
     args = build_parser().parse_args(argv)
     apply_dds_profile()
     args.realtime = args.rate is not None

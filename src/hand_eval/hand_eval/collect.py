@@ -6,9 +6,10 @@ output for capture stamp ``stamp`` arrived.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,8 +17,14 @@ from numpy.typing import NDArray
 from hand_msgs_py import contract as C
 from hand_msgs_py.bagio import BagReader
 from hand_msgs_py.camera import Camera, Rig
-from hand_msgs_py.convert import (camera_info_to_intrinsics, image_to_numpy, joint_state_to_vector, pose_to_matrix,
-                                  stamp_to_ns, transform_to_matrix)
+from hand_msgs_py.convert import (
+    camera_info_to_intrinsics,
+    image_to_numpy,
+    joint_state_to_vector,
+    pose_to_matrix,
+    stamp_to_ns,
+    transform_to_matrix,
+)
 from hand_msgs_py.errors import BagError, HandMsgsError
 from hand_msgs_py.skeleton import JOINT_NAMES
 
@@ -120,7 +127,7 @@ def _header_stamps(reader: BagReader, topic: str) -> list[int]:
 
 def read_silhouettes(path: str | Path, stamps: Iterable[int], n_cameras: int) -> dict[int, list[np.ndarray]]:
     """Input images at the given stamps as boolean masks per camera: mono8 silhouettes (>0) as they are."""
-    wanted = set(int(s) for s in stamps)
+    wanted = {int(s) for s in stamps}
     out: dict[int, dict[int, np.ndarray]] = {}
     reader = _open(path)
     try:

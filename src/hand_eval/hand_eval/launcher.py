@@ -14,6 +14,11 @@ code, then
 Ctrl-C or SIGTERM stops the graph within a bound: SIGINT to every child, wait ``--sigint-timeout``, SIGTERM to the
 rest, wait ``--sigterm-timeout``, SIGKILL to what is still alive.  Children get SIGTERM if the launcher itself dies
 (``PR_SET_PDEATHSIG``), so a ``kill -9`` of the launcher leaves no orphans behind.
+
+Network: by default the graph is reachable from this host only.  Every child gets ``config/fastdds.xml``, whose
+transports are confined to loopback (shared memory, UDPv4 on ``lo`` only, 127.0.0.1 locators, no multicast), so
+no process binds a socket to a wildcard or a network address (tested with ``ss``/``/proc``).  ``--multi-host``
+switches to ``config/fastdds_multihost.xml`` (same tuning, network transports) and the chosen discovery range.
 """
 
 from __future__ import annotations
@@ -27,9 +32,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence, TextIO
+from typing import TextIO
 
 from .errors import HandEvalError, LaunchError, NodeDiedError
 
@@ -47,7 +53,8 @@ DEFAULT_GRAPH = ("carver", "tracker", "retargeter")
 
 
 def default_params_file() -> Path:
-    """The graph's params YAML: the source tree's ``config/graph.yaml`` (editable install) or the installed share copy."""
+    """The graph's params YAML: the source tree's ``config/graph.yaml`` (editable install), else the installed
+    share copy."""
     here = Path(__file__).resolve().parents[1] / "config" / "graph.yaml"
     if here.exists():
         return here
@@ -90,37 +97,54 @@ def ros_args(params_file: Path | None = None, namespace: str = "", use_sim_time:
 
 
 DDS_PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+LOOPBACK_PROFILE = "fastdds.xml"
+MULTI_HOST_PROFILE = "fastdds_multihost.xml"
 
 
-def default_dds_profile() -> Path:
-    """hand_eval's Fast DDS profile (large shared-memory segment, fast heartbeat; see config/fastdds.xml)."""
-    return default_params_file().with_name("fastdds.xml")
+def default_dds_profile(multi_host: bool = False) -> Path:
+    """hand_eval's Fast DDS profile: ``config/fastdds.xml`` (every transport on loopback; 16 MB shared memory,
+    20 ms heartbeat) or, for a graph over several hosts, ``config/fastdds_multihost.xml`` (same tuning, network)."""
+    return default_params_file().with_name(MULTI_HOST_PROFILE if multi_host else LOOPBACK_PROFILE)
 
 
-def apply_dds_profile(env: dict[str, str] | None = None) -> dict[str, str]:
-    """Point Fast DDS at :func:`default_dds_profile` in ``env`` (default ``os.environ``) unless one is set already.
+def _ours(path: str | None) -> bool:
+    """True when ``path`` is one of hand_eval's own profiles (so a child may switch it to the other one)."""
+    return bool(path) and Path(str(path)).name in (LOOPBACK_PROFILE, MULTI_HOST_PROFILE) and \
+        Path(str(path)).resolve().parent == default_dds_profile().resolve().parent
 
-    Must run before ``rclpy.init`` in a process that creates DDS participants.
+
+def apply_dds_profile(env: dict[str, str] | None = None, multi_host: bool = False) -> dict[str, str]:
+    """Point Fast DDS at :func:`default_dds_profile` in ``env`` (default ``os.environ``) unless the user set a
+    profile of their own; returns ``env``.
+
+    With the loopback profile a discovery range of ``LOCALHOST`` (or none) becomes ``SYSTEM_DEFAULT``: the profile
+    confines discovery to 127.0.0.1 itself, while rmw's LOCALHOST handling would add a wildcard locator that opens
+    send sockets on every interface.  Must run before ``rclpy.init`` (rcl reads the range there).
     """
     target = os.environ if env is None else env
-    prof = default_dds_profile()
-    if prof.is_file() and not any(target.get(v) for v in DDS_PROFILE_VARS):
+    current = next((target[v] for v in DDS_PROFILE_VARS if target.get(v)), None)
+    prof = default_dds_profile(multi_host)
+    if current is not None and not _ours(current):
+        return target  # type: ignore[return-value]
+    if prof.is_file():
         for v in DDS_PROFILE_VARS:
             target[v] = str(prof)
+        if not multi_host and target.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST") == "LOCALHOST":
+            target["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
     return target  # type: ignore[return-value]
 
 
 def child_env(multi_host: bool = False, discovery_range: str = "SUBNET", static_peers: str | None = None,
               base: dict[str, str] | None = None, dds_profile: bool = True) -> dict[str, str]:
-    """Environment for graph processes: loopback-only discovery unless ``multi_host``.
+    """Environment for graph processes: reachable from this host only unless ``multi_host``.
 
-    With ``multi_host`` the discovery range is ``discovery_range`` (SUBNET or SYSTEM_DEFAULT) and ``static_peers``
-    (semicolon-separated hosts) is passed on as ``ROS_STATIC_PEERS``.  ``ROS_DOMAIN_ID`` is inherited.  With
-    ``dds_profile`` the Fast DDS profile of :func:`apply_dds_profile` is set unless the caller has one.
+    Single host: with ``dds_profile`` the loopback profile (every transport on 127.0.0.1; discovery range
+    ``SYSTEM_DEFAULT``, see :func:`apply_dds_profile`), without it ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
+    With ``multi_host`` the discovery range is ``discovery_range`` (SUBNET or SYSTEM_DEFAULT), ``static_peers``
+    (semicolon-separated hosts) is passed on as ``ROS_STATIC_PEERS``, and the profile is the multi-host one (no
+    interface allowlist).  ``ROS_DOMAIN_ID`` is inherited; a profile the user set is kept.
     """
     env = dict(os.environ if base is None else base)
-    if dds_profile:
-        apply_dds_profile(env)
     if multi_host:
         if discovery_range not in DISCOVERY_RANGES:
             raise LaunchError(f"discovery range '{discovery_range}' is not one of {', '.join(DISCOVERY_RANGES)}")
@@ -130,6 +154,11 @@ def child_env(multi_host: bool = False, discovery_range: str = "SUBNET", static_
     else:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         env.pop("ROS_STATIC_PEERS", None)
+    if dds_profile:
+        apply_dds_profile(env, multi_host)
+    elif any(_ours(env.get(v)) for v in DDS_PROFILE_VARS):
+        for v in DDS_PROFILE_VARS:
+            env.pop(v, None)
     env.setdefault("PYTHONUNBUFFERED", "1")
     return env
 
@@ -295,7 +324,8 @@ class Launcher:
                 action = "ignored; the rest keep running"
             else:
                 action = "stopping the graph"
-            self.log(f"{name} (pid {child.proc.pid}) died: {describe_exit(code)}; policy {child.spec.on_exit}: {action}")
+            self.log(f"{name} (pid {child.proc.pid}) died: {describe_exit(code)}; "
+                     f"policy {child.spec.on_exit}: {action}")
             ev = ExitEvent(name, code, policy)
             events.append(ev)
             if policy == "shutdown" and self.failed is None:
@@ -365,7 +395,7 @@ class Launcher:
         self.children.clear()
         return stopped
 
-    def __enter__(self) -> "Launcher":
+    def __enter__(self) -> Launcher:
         self.start()
         return self
 
@@ -387,7 +417,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The hand-launch argument parser."""
     p = argparse.ArgumentParser(prog="hand-launch", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--params-file", type=Path, default=None, help="ROS params YAML (default: hand_eval config/graph.yaml)")
+    p.add_argument("--params-file", type=Path, default=None,
+                   help="ROS params YAML (default: hand_eval config/graph.yaml)")
     p.add_argument("--nodes", default=",".join(DEFAULT_GRAPH),
                    help=f"comma-separated nodes to start (default {','.join(DEFAULT_GRAPH)}); one name starts it alone")
     p.add_argument("--with-calibrator", action="store_true", help="also start the calibrator node")
@@ -400,14 +431,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--exec", dest="execs", action="append", default=[], metavar="NAME=COMMAND",
                    help="an extra process in the graph (shell-quoted command, no --ros-args added); repeatable")
     p.add_argument("--multi-host", action="store_true",
-                   help="allow DDS discovery beyond this host (default: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)")
+                   help="allow DDS beyond this host (default: every transport on loopback, see config/fastdds.xml)")
     p.add_argument("--discovery-range", choices=("SUBNET", "SYSTEM_DEFAULT"), default="SUBNET",
                    help="discovery range with --multi-host (default SUBNET)")
     p.add_argument("--static-peers", default=None, help="with --multi-host: ROS_STATIC_PEERS, e.g. '10.0.0.2;host-b'")
     p.add_argument("--sigint-timeout", type=float, default=5.0, help="seconds to wait after SIGINT (default 5)")
     p.add_argument("--sigterm-timeout", type=float, default=3.0, help="seconds to wait after SIGTERM (default 3)")
     p.add_argument("--no-dds-profile", action="store_true",
-                   help="do not set hand_eval's Fast DDS profile (config/fastdds.xml: 16 MB shared memory segments)")
+                   help="do not set hand_eval's Fast DDS profile (config/fastdds.xml: loopback only, 16 MB shared "
+                        "memory segments; with --multi-host config/fastdds_multihost.xml)")
     p.add_argument("--dry-run", action="store_true", help="print the commands and environment, start nothing")
     return p
 
@@ -433,7 +465,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.dry_run:
             print(f"ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '')} "
                   f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']} "
-                  f"ROS_STATIC_PEERS={env.get('ROS_STATIC_PEERS', '')}")
+                  f"ROS_STATIC_PEERS={env.get('ROS_STATIC_PEERS', '')} "
+                  f"FASTDDS_DEFAULT_PROFILES_FILE={env.get('FASTDDS_DEFAULT_PROFILES_FILE', '')}")
             for s in specs:
                 print(f"{s.name} [{s.on_exit}]: {shlex.join(s.argv)}")
             return 0

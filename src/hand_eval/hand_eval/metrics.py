@@ -10,8 +10,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -189,5 +189,5 @@ def causal_chain(arrivals: Sequence[Mapping[int, Sequence[float]]]) -> list[dict
 
 def dropped_sets(sent_stamps: Sequence[int], output_stamps: Sequence[int]) -> list[int]:
     """Stamps of input sets for which no output with that stamp was recorded."""
-    have = set(int(s) for s in output_stamps)
+    have = {int(s) for s in output_stamps}
     return [int(s) for s in sent_stamps if int(s) not in have]

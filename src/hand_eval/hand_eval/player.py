@@ -23,8 +23,8 @@ from __future__ import annotations
 import struct
 import threading
 import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Iterable, Iterator, Sequence
 
 from .errors import PlayerError
 
@@ -130,8 +130,9 @@ class LockstepGate:
     A set is answered by an output with exactly its stamp from every one of ``sources`` (e.g. the tracker's joint
     states and the retargeter's command); one unanswered for ``timeout_s`` is dropped from the window and counted
     as a timeout.  Until the first set is answered the graph is still warming up (the tracker initializes on its
-    first cloud), so sets sent before then get ``max(timeout_s, warmup_s)``.  ``window=1`` is strict lock-step; a larger window lets the graph's stages work on consecutive
-    sets at once (pipelining) while still never running ahead of it by more than ``window`` sets.
+    first cloud), so sets sent before then get ``max(timeout_s, warmup_s)``.  ``window=1`` is strict lock-step;
+    a larger window lets the graph's stages work on consecutive sets at once (pipelining) while still never running
+    ahead of it by more than ``window`` sets.
     """
 
     def __init__(self, timeout_s: float, now: Callable[[], float] = time.monotonic,
@@ -270,7 +271,7 @@ class PlayerCore:
             self.publish(topic, data)
         self.stats.frames += 1
         self.stats.messages += len(frame.items)
-        if frame.is_set:
+        if frame.is_set and frame.stamp_ns is not None:
             self.stats.sets += 1
             self.stats.sent_wall[frame.stamp_ns] = time.time()
         if self.progress is not None:
@@ -325,7 +326,7 @@ class PlayerCore:
                 self._wait_until(wall0 + (frame.t_ns - bag_t0) / NS / self.cfg.rate, stop, bag_t0, wall0)
                 if stop.is_set():
                     return
-            if self.cfg.lockstep and frame.is_set:
+            if self.cfg.lockstep and frame.is_set and frame.stamp_ns is not None:
                 self.gate.sent(frame.stamp_ns)
             self._emit(frame)
         if first_t is not None and not any_played:

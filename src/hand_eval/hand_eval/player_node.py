@@ -1,11 +1,15 @@
 """``player``: publish a rosbag2 bag's topics over DDS (original timing, rate factor, or lock-step), with /clock.
 
     player BAG [--rate R | --lockstep [--ack-topic T]] [--loop] [--start-offset S] [--topics T ...]
-               [--exclude T ...] [--no-clock] [--wait-subscribers N] [--ros-args ...]
+               [--exclude T ...] [--no-clock] [--wait-subscribers N] [--skip-corrupt] [--ros-args ...]
 
 Topics whose type has no rclpy package here (``tf2_msgs/msg/TFMessage``: no tf2 wheels) are skipped with a
 warning.  Latched topics (transient-local in the bag's offered QoS, or ``--latched``) are published
 transient-local.  Everything else is reliable, keep-last 10, which matches reliable and best-effort subscribers.
+
+A corrupt bag (checksum or CRC mismatch, truncated file) is refused with one ``player: error:`` line and exit 4.
+``--skip-corrupt`` plays what is intact instead: each corrupt MCAP chunk is left out and named (file, chunk,
+log-time range) on stderr, and the summary counts them.  Damage that cannot be located to a chunk is still refused.
 """
 
 from __future__ import annotations
@@ -14,8 +18,8 @@ import argparse
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
 
 import rclpy
 from rclpy.context import Context
@@ -26,8 +30,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from hand_msgs_py.bagio import BagReader, rclpy_class
 from hand_msgs_py.errors import BagError
 
-from .launcher import apply_dds_profile
 from .errors import CorruptBagError, HandEvalError, PlayerError
+from .launcher import apply_dds_profile
 from .player import IMAGE_MSGTYPE, NS, Frame, PlayerConfig, PlayerCore, PlayStats, group_frames, header_stamp_ns
 
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -39,9 +43,15 @@ ACK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=Reli
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def open_bag(path: str | Path) -> BagReader:
-    """Open and validate a bag; every corruption becomes :class:`CorruptBagError` with BagReader's message."""
-    reader = BagReader(path)
+def open_bag(path: str | Path, skip_corrupt: bool = False,
+             log: Callable[[str], None] | None = None) -> BagReader:
+    """Open and validate a bag; every corruption becomes :class:`CorruptBagError` with BagReader's message.
+
+    With ``skip_corrupt`` corrupt chunks are left out instead, each reported through ``log`` as it is found.
+    """
+    say = log or (lambda m: None)
+    reader = BagReader(path, skip_corrupt=skip_corrupt,
+                       on_skip=lambda prob: say(f"skipping corrupt data: {prob}"))
     try:
         reader.open()
     except BagError as exc:
@@ -57,11 +67,12 @@ class BagPlayer:
                  ack_topic: str | None = None, ack_type: str | None = None, latched: Sequence[str] = (),
                  extra_acks: Sequence[tuple[str, str]] = (),
                  probes: Sequence[tuple[str, str]] = (), node_name: str = "player", context: Context | None = None,
-                 progress: Callable[[Frame], None] | None = None, log: Callable[[str], None] | None = None) -> None:
+                 progress: Callable[[Frame], None] | None = None, log: Callable[[str], None] | None = None,
+                 skip_corrupt: bool = False) -> None:
         self.cfg = cfg
         self.bag_path = Path(bag)
-        self.reader = open_bag(bag)
         self._log = log or (lambda m: print(f"[player] {m}", file=sys.stderr, flush=True))
+        self.reader = open_bag(bag, skip_corrupt, self._log)
         bag_topics = self.reader.topics
         wanted = list(bag_topics) if topics is None else list(topics)
         missing = [t for t in wanted if t not in bag_topics]
@@ -222,6 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wait-subscribers", type=int, default=0,
                    help="wait until every image topic has N subscribers before playing (default: do not wait)")
     p.add_argument("--wait-timeout", type=float, default=30.0)
+    p.add_argument("--skip-corrupt", action="store_true",
+                   help="leave out corrupt MCAP chunks (each named on stderr) instead of refusing the bag")
     return p
 
 
@@ -237,8 +250,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except HandEvalError as exc:
         print(f"player: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    apply_dds_profile()   # before rclpy.init: rcl reads the discovery range there
     rclpy.init(args=args_all)
-    apply_dds_profile()
     player = None
     code = 0
     try:
@@ -249,12 +262,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise PlayerError(f"--also-ack expects TOPIC:TYPE, got '{item}'")
             extra.append((topic, ty))
         player = BagPlayer(args.bag, cfg, args.topics, args.exclude, ack_topic=args.ack_topic,
-                           ack_type=args.ack_type, latched=args.latched, extra_acks=extra)
+                           ack_type=args.ack_type, latched=args.latched, extra_acks=extra,
+                           skip_corrupt=args.skip_corrupt)
         if args.wait_subscribers > 0:
             player.wait_for_graph(args.wait_subscribers, 1 if cfg.lockstep else 0, args.wait_timeout)
         stats = player.play()
+        skipped = player.reader.skipped
         print(f"[player] published {stats.messages} messages ({stats.sets} sets, {stats.loops} loop(s)) in "
-              f"{stats.wall_s:.2f} s; lock-step acked {stats.acked}, timed out {stats.timeouts}", file=sys.stderr)
+              f"{stats.wall_s:.2f} s; lock-step acked {stats.acked}, timed out {stats.timeouts}"
+              + (f"; skipped {len(skipped)} corrupt chunk(s)" if skipped else ""), file=sys.stderr)
     except HandEvalError as exc:
         print(f"player: error: {exc}", file=sys.stderr)
         code = exc.exit_code

@@ -10,18 +10,19 @@ import html
 import io
 import json
 import math
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from hand_msgs_py.atomic import atomic_write, atomic_write_text  # noqa: E402
+from hand_msgs_py.atomic import atomic_write, atomic_write_text
 
-from .metrics import JointErrors, WristErrors  # noqa: E402
+from .metrics import JointErrors, WristErrors
 
 DEG = 180.0 / math.pi
 
@@ -135,9 +136,9 @@ def sections(m: dict[str, Any]) -> list[tuple[str, Sequence[str], list[list[Any]
     """The report's tables (title, header, rows) from a metrics dict."""
     out: list[tuple[str, Sequence[str], list[list[Any]]]] = []
     out.append(("Summary", ("metric", "value"), [[k, m[k]] for k in (
-        "sets_in_bag", "sets_sent", "frames_dropped", "frames_held", "lockstep_timeouts", "resets", "joint_mae_deg_mean",
-        "joint_mae_deg_max", "wrist_trans_err_mm_mean", "silhouette_and_mean", "silhouette_xor_mean",
-        "latency_ms_median", "latency_ms_p95", "sets_per_s") if k in m]))
+        "sets_in_bag", "sets_sent", "frames_dropped", "frames_held", "lockstep_timeouts", "resets",
+        "joint_mae_deg_mean", "joint_mae_deg_max", "wrist_trans_err_mm_mean", "silhouette_and_mean",
+        "silhouette_xor_mean", "latency_ms_median", "latency_ms_p95", "sets_per_s") if k in m]))
     if m.get("joint_mae_deg"):
         out.append(("Per-joint mean absolute error (deg) -- thesis Fig. 4.11", ("joint", "MAE (deg)"),
                     [[k, v] for k, v in m["joint_mae_deg"].items()]))
@@ -157,13 +158,20 @@ def sections(m: dict[str, Any]) -> list[tuple[str, Sequence[str], list[list[Any]
     return out
 
 
+def _bytes_writer(data: bytes) -> Callable[[Path], None]:
+    """A writer for :func:`atomic_write` that stores ``data``."""
+    def write(p: Path) -> None:
+        p.write_bytes(data)
+    return write
+
+
 def write_report(outdir: Path, m: dict[str, Any], plots: dict[str, bytes]) -> dict[str, Path]:
     """Write metrics.json, report.md (+ plots/*.png) and a self-contained report.html; returns their paths."""
     outdir.mkdir(parents=True, exist_ok=True)
     pdir = outdir / "plots"
     pdir.mkdir(exist_ok=True)
     for name, data in plots.items():
-        atomic_write(pdir / f"{name}.png", lambda p, d=data: p.write_bytes(d), overwrite=True)
+        atomic_write(pdir / f"{name}.png", _bytes_writer(data), overwrite=True)
     title = f"hand-eval report: {m.get('bag', '')}"
     tabs = sections(m)
     md = [f"# {title}", "", f"profile: `{m.get('profile')}`, mode: {m.get('mode')}", ""]
@@ -174,7 +182,8 @@ def write_report(outdir: Path, m: dict[str, Any], plots: dict[str, bytes]) -> di
     if m.get("check"):
         md += ["## Check", "", *[f"- {line}" for line in m["check"]], ""]
     body = [f"<h1>{html.escape(title)}</h1>",
-            f"<p>profile: <code>{html.escape(str(m.get('profile')))}</code>, mode: {html.escape(str(m.get('mode')))}</p>"]
+            f"<p>profile: <code>{html.escape(str(m.get('profile')))}</code>, "
+            f"mode: {html.escape(str(m.get('mode')))}</p>"]
     for t, h, rows in tabs:
         body += [f"<h2>{html.escape(t)}</h2>", _html_table(h, rows)]
     for name, data in plots.items():

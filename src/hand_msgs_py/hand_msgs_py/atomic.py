@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from .errors import ProfileExistsError
 
 
-def atomic_write(path: str | os.PathLike[str], writer: Callable[[Path], None], overwrite: bool = False) -> Path:
+def atomic_write(path: str | os.PathLike[str], writer: Callable[[Path], object], overwrite: bool = False) -> Path:
     """Call ``writer(tmp_path)`` to produce the file, then rename it to ``path``.
 
     Raises :class:`ProfileExistsError` if ``path`` exists and ``overwrite`` is false.  The temp file is removed

@@ -6,6 +6,13 @@ transient-local ``offered_qos_profiles`` so players re-latch them.  A bag is wri
 next to the target and renamed into place on a clean close, so the target path never holds a half bag.  Every bag
 gets a ``SHA256SUMS`` sidecar (``sha256sum`` format) that :class:`BagReader` verifies.
 
+MCAP files are written by :class:`hand_msgs_py.mcapfile.McapStorage` (through :func:`rosbag2_writer`): chunk,
+data-section and summary CRCs, ``topic_type_hash`` per channel, ``ros_distro: jazzy``.  :class:`BagReader` reads
+MCAP messages itself: a bag with ``SHA256SUMS`` is hashed when it is opened, one without (a recording cut short by a
+crash, a foreign bag) is CRC-checked in full; with ``verify=False`` each chunk's CRC is checked as it is read.
+Corruption is a :class:`BagError` naming the file and the chunk, never a decompressor's traceback, or, with
+``skip_corrupt``, a chunk left out and listed in :attr:`BagReader.skipped`.
+
 Compression: ``storage="mcap", compression="zstd"`` zstd-compresses MCAP chunks (rosbags' ``STORAGE`` mode, what
 ``ros2 bag record --storage mcap --storage-preset-profile zstd_fast`` produces); ``storage="sqlite3",
 compression="zstd"`` compresses each message (rosbag2 ``message`` mode), because sqlite3 has no storage-side
@@ -21,23 +28,43 @@ import os
 import shutil
 import struct
 import tempfile
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Iterable, Iterator, Sequence
+from typing import Any
 
 import numpy as np
+import yaml
 from numpy.typing import ArrayLike
 from rclpy.serialization import deserialize_message, serialize_message
-from rosbags.interfaces import Connection, MessageDefinitionFormat, Qos, QosDurability, QosHistory
-from rosbags.interfaces import QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, ReaderError, StoragePlugin
-from rosbags.rosbag2 import Writer, WriterError
+from rosbags.interfaces import (
+    Connection,
+    MessageDefinitionFormat,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from .atomic import atomic_write_text
 from .contract import TF_MSGTYPE, TF_STATIC_TOPIC
 from .convert import ns_to_stamp, stamp_to_ns
 from .errors import BagError
+from .mcapfile import (
+    McapCorruption,
+    McapProblem,
+    McapScan,
+    McapStorage,
+    jazzy_metadata,
+    merged_messages,
+    scan,
+    verify,
+    zstd,
+)
 from .transforms import make_transform, matrix_to_quat, quat_to_matrix
 
 CHECKSUM_FILE = "SHA256SUMS"
@@ -108,7 +135,8 @@ def _to_rosbags_value(value: Any, ftype: str, store: Any) -> Any:
 
 
 def to_rosbags(msg: Any, store: Any = None) -> Any:
-    """An rclpy message -> the equivalent rosbags dataclass (for deterministic CDR bytes, see :meth:`BagWriter.write`)."""
+    """An rclpy message -> the equivalent rosbags dataclass (for deterministic CDR bytes, see
+    :meth:`BagWriter.write`)."""
     store = typestore() if store is None else store
     cls = store.types[msgtype_of(msg)]
     return cls(**{name: _to_rosbags_value(getattr(msg, name), ftype, store)
@@ -172,6 +200,68 @@ def verify_checksums(bag_dir: str | os.PathLike[str]) -> None:
             raise BagError(f"{root}: checksum mismatch for {name}: expected {digest}, got {actual}")
 
 
+#: ``custom_data`` entry of ``metadata.yaml`` that marks a bag written by this project's writers
+PROJECT_MARKER = ("hand_msgs_py", "bag")
+
+
+def project_bag_problem(path: str | os.PathLike[str]) -> str | None:
+    """None when ``path`` is recognisably a bag of this project (safe to replace), else why it is not.
+
+    Recognised: a directory with a rosbag2 ``metadata.yaml`` that carries :data:`PROJECT_MARKER` or whose files
+    are listed in a ``SHA256SUMS`` sidecar, holding nothing but its storage files, the metadata, the sidecar and a
+    recorder's ``.partial`` segment; or a directory left by a recorder that crashed before its first segment
+    (only ``.partial``).  Anything else -- a file, a link, a foreign directory -- is not replaced.
+    """
+    p = Path(path)
+    if p.is_symlink():
+        return "it is a symbolic link"
+    if not p.is_dir():
+        return "it is not a bag directory"
+    names = {x.name for x in p.iterdir()}
+    allowed = {"metadata.yaml", CHECKSUM_FILE, ".partial", ".metadata.yaml.tmp"}
+    if not (p / "metadata.yaml").is_file():
+        return None if names <= {".partial"} else "it has no rosbag2 metadata.yaml"
+    try:
+        meta = yaml.safe_load((p / "metadata.yaml").read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
+        files = {Path(str(f)).name for f in meta["relative_file_paths"]}
+    except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
+        return f"its metadata.yaml is not rosbag2 metadata ({exc})"
+    foreign = sorted(names - allowed - files)
+    if foreign:
+        return f"it holds files that are not part of the bag: {foreign[:5]}"
+    custom = meta.get("custom_data") or {}
+    marked = isinstance(custom, dict) and custom.get(PROJECT_MARKER[0]) == PROJECT_MARKER[1]
+    if not marked and CHECKSUM_FILE not in names:
+        return f"it is a rosbag2 bag, but not one written by this project (no {CHECKSUM_FILE}, no marker)"
+    return None
+
+
+class _Rosbag2Writer(Writer):
+    """rosbags' rosbag2 writer with this project's MCAP storage and ``ros_distro: jazzy`` in ``metadata.yaml``."""
+
+    def close(self) -> None:
+        """Close the storage and write ``metadata.yaml`` (see :class:`rosbags.rosbag2.Writer`)."""
+        super().close()
+        self.metapath.write_text(jazzy_metadata(self.metapath.read_text(encoding="utf-8")), encoding="utf-8")
+
+
+def rosbag2_writer(path: str | os.PathLike[str], storage: str = "mcap", compression: str | None = None,
+                   mcap_storage: type[McapStorage] = McapStorage) -> Writer:
+    """An unopened rosbags writer for a new bag directory ``path``: MCAP through ``mcap_storage`` (CRCs, type
+    hashes) or sqlite3; ``compression="zstd"`` compresses MCAP chunks, or each message in sqlite3."""
+    if storage not in _STORAGES:
+        raise BagError(f"unknown bag storage {storage!r}; expected one of {sorted(_STORAGES)}")
+    writer = _Rosbag2Writer(Path(path), version=Writer.VERSION_LATEST, storage_plugin=_STORAGES[storage])
+    writer.STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: mcap_storage}
+    writer.set_custom_data(*PROJECT_MARKER)
+    if compression == "zstd":
+        mode = CompressionMode.STORAGE if storage == "mcap" else CompressionMode.MESSAGE
+        writer.set_compression(mode, CompressionFormat.ZSTD)
+    elif compression is not None:
+        raise BagError(f"unknown bag compression {compression!r}; expected 'zstd' or None")
+    return writer
+
+
 def _fsync_tree(root: Path) -> None:
     """fsync every file in ``root`` and the directory itself, so a rename publishes complete data."""
     for p in root.iterdir():
@@ -195,6 +285,8 @@ class BagWriter:
 
     def __init__(self, path: str | os.PathLike[str], storage: str = "mcap", compression: str | None = "zstd",
                  overwrite: bool = False) -> None:
+        """``overwrite`` replaces an existing bag at ``path`` only if it is one of this project's
+        (:func:`project_bag_problem`); anything else there is refused."""
         if storage not in _STORAGES:
             raise BagError(f"unknown bag storage {storage!r}; expected one of {sorted(_STORAGES)}")
         if compression not in (None, "zstd"):
@@ -207,7 +299,7 @@ class BagWriter:
         self._writer: Writer | None = None
         self._conns: dict[str, tuple[Connection, str, bool]] = {}
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         self.open()
         return self
 
@@ -222,19 +314,19 @@ class BagWriter:
         """Create the temp bag directory next to the target and open the rosbags writer."""
         if self._writer is not None:
             raise BagError(f"bag {self.path} is already open")
-        if self.path.exists() and not self.overwrite:
-            raise BagError(f"{self.path} already exists; pass overwrite=True to replace it")
+        if self.path.exists() or self.path.is_symlink():
+            if not self.overwrite:
+                raise BagError(f"{self.path} already exists; pass overwrite=True to replace it")
+            why = project_bag_problem(self.path)
+            if why is not None:
+                raise BagError(f"refusing to replace {self.path}: {why}")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._tmp_root = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".partial",
                                                dir=self.path.parent))
-        writer = Writer(self._tmp_root / self.path.name, version=Writer.VERSION_LATEST,
-                        storage_plugin=_STORAGES[self.storage])
-        if self.compression == "zstd":
-            mode = CompressionMode.STORAGE if self.storage == "mcap" else CompressionMode.MESSAGE
-            writer.set_compression(mode, CompressionFormat.ZSTD)
+        writer = rosbag2_writer(self._tmp_root / self.path.name, self.storage, self.compression)
         try:
             writer.open()
-        except WriterError as exc:
+        except (WriterError, OSError) as exc:
             shutil.rmtree(self._tmp_root, ignore_errors=True)
             raise BagError(f"cannot open bag {self.path} for writing: {exc}") from exc
         self._writer = writer
@@ -340,16 +432,28 @@ class BagReader:
     """Read a rosbag2 bag directory: ``with BagReader(path) as bag: for topic, msgtype, t_ns, msg in bag.messages()``.
 
     Messages come back as rclpy messages where a Python package provides the type, else as rosbags dataclasses
-    (for example ``tf2_msgs/msg/TFMessage``).  ``verify`` checks ``SHA256SUMS`` when the bag has one.
+    (for example ``tf2_msgs/msg/TFMessage``).  ``verify`` checks ``SHA256SUMS`` when the bag has one and otherwise
+    every CRC of its MCAP files (:attr:`integrity` says which held).  ``skip_corrupt`` leaves out corrupt MCAP
+    chunks instead of refusing the bag; each is listed in :attr:`skipped` and passed to ``on_skip``.  A latched
+    message repeated at the start of each file of a split recording is yielded once.
     """
 
-    def __init__(self, path: str | os.PathLike[str], verify: bool = True) -> None:
+    def __init__(self, path: str | os.PathLike[str], verify: bool = True, skip_corrupt: bool = False,
+                 on_skip: Callable[[McapProblem], None] | None = None) -> None:
         self.path = Path(path)
         self.verify = verify
+        self.skip_corrupt = skip_corrupt
+        self.on_skip = on_skip
         self._reader: Reader | None = None
         self._conns: dict[str, Connection] = {}
+        self._scans: list[McapScan] | None = None
+        self._bad: set[tuple[Path, int]] = set()
+        #: corrupt chunks left out (``skip_corrupt``), in the order they were found
+        self.skipped: list[McapProblem] = []
+        #: "sha256" (SHA256SUMS held), "crc" (every MCAP CRC held), or "unchecked" (no checksum to check)
+        self.integrity = "unchecked"
 
-    def __enter__(self) -> "BagReader":
+    def __enter__(self) -> BagReader:
         self.open()
         return self
 
@@ -357,8 +461,50 @@ class BagReader:
                  tb: TracebackType | None) -> None:
         self.close()
 
+    def _metadata(self) -> dict[str, Any]:
+        try:
+            info = yaml.safe_load((self.path / "metadata.yaml").read_text(encoding="utf-8"))
+            meta = info["rosbag2_bagfile_information"]
+            _ = [str(x) for x in meta["relative_file_paths"]]
+        except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
+            raise BagError(f"bag {self.path}: metadata.yaml is not rosbag2 metadata: {exc}") from None
+        return dict(meta)
+
+    def _skip(self, problem: McapProblem) -> bool:
+        if not self.skip_corrupt or problem.chunk is None:
+            return False
+        key = (problem.chunk.path, problem.chunk.offset)
+        if key not in self._bad:
+            self._bad.add(key)
+            self.skipped.append(problem)
+            if self.on_skip is not None:
+                self.on_skip(problem)
+        return True
+
+    def _check_mcap(self, files: list[Path], full: bool) -> None:
+        """Scan (``full``: CRC-check) every MCAP file; refuse the bag on a problem that cannot be skipped."""
+        scans = []
+        all_crcs = True
+        for f in files:
+            if full:
+                sc, problems = verify(f)
+                if not sc.complete and not problems:
+                    problems = [McapProblem(f, None, "file is cut short (no summary and footer)")]
+            else:
+                sc = scan(f)
+                problems = list(sc.problems)
+            for prob in problems:
+                if not self._skip(prob):
+                    hint = " (pass --skip-corrupt to play the rest)" if prob.chunk is not None else ""
+                    raise BagError(f"bag {self.path} is corrupt or truncated: {prob}{hint}")
+            all_crcs = all_crcs and sc.has_crcs
+            scans.append(sc)
+        self._scans = scans
+        if full and all_crcs and not self.skipped:
+            self.integrity = "crc"
+
     def open(self) -> None:
-        """Validate the directory (metadata, leftover WAL, checksums) and open it."""
+        """Validate the directory (metadata, leftover WAL, checksums or CRCs) and open it."""
         p = self.path
         if not p.exists():
             raise BagError(f"bag {p} does not exist")
@@ -370,12 +516,30 @@ class BagReader:
         if wal:
             raise BagError(f"bag {p} has a leftover sqlite journal {wal}: the recorder did not shut down cleanly "
                            "and the database is not checkpointed (open it once with sqlite3 to recover)")
+        meta = self._metadata()
+        mcap = meta.get("storage_identifier") == "mcap" and (meta.get("compression_mode") or "") != "file"
+        files = [p / Path(str(x)).name for x in meta["relative_file_paths"]]
+        missing = [f.name for f in files if not f.is_file()]
+        if missing:
+            raise BagError(f"bag {p}: storage file(s) {missing} listed in metadata.yaml are missing")
+        full = False
         if self.verify and (p / CHECKSUM_FILE).is_file():
-            verify_checksums(p)
+            try:
+                verify_checksums(p)
+                self.integrity = "sha256"
+            except BagError:
+                if not (self.skip_corrupt and mcap):
+                    raise
+                full = True          # locate the damage chunk by chunk
+        elif self.verify:
+            full = True
+        self._scans = None
+        if mcap:
+            self._check_mcap(files, full)
         reader = Reader(p)
         try:
             reader.open()
-        except (ReaderError, OSError, ValueError, KeyError, EOFError) as exc:
+        except (ReaderError, OSError, ValueError, KeyError, EOFError, struct.error, zstd.ZstdError) as exc:
             raise BagError(f"cannot open bag {p} (corrupt or truncated storage file?): {exc}") from exc
         self._reader = reader
         self._conns = {}
@@ -455,11 +619,27 @@ class BagReader:
         if not conns:
             return
         reader = self._open_reader()
+        latched = self.latched_topics
+        last: dict[str, tuple[int, bytes]] = {}
         try:
-            for conn, t, data in reader.messages(connections=conns, start=start_ns, stop=stop_ns):
-                yield conn.topic, conn.msgtype, int(t), bytes(data)
-        except (ReaderError, OSError, ValueError, KeyError, EOFError) as exc:
-            raise BagError(f"bag {self.path} is corrupt or truncated: {exc}") from exc
+            if self._scans is not None:
+                wanted = {c.topic for c in conns}
+                source: Iterator[tuple[str, str, int, bytes]] = merged_messages(
+                    self._scans, start_ns, stop_ns, wanted, self._skip, check_crc=self.integrity != "sha256")
+            else:
+                source = ((c.topic, c.msgtype, int(t), bytes(d))
+                          for c, t, d in reader.messages(connections=conns, start=start_ns, stop=stop_ns))
+            for topic, msgtype, t, data in source:
+                if topic in latched:
+                    if last.get(topic) == (t, data):
+                        continue       # the same latched message repeated at the start of the next split file
+                    last[topic] = (t, data)
+                yield topic, msgtype, t, data
+        except McapCorruption as exc:
+            hint = " (pass --skip-corrupt to play the rest)" if exc.problem.chunk is not None else ""
+            raise BagError(f"bag {self.path} is corrupt or truncated: {exc.problem}{hint}") from None
+        except (ReaderError, OSError, ValueError, KeyError, EOFError, struct.error, zstd.ZstdError) as exc:
+            raise BagError(f"bag {self.path} is corrupt or truncated: {exc}") from None
 
     def _decoder(self, conn: Connection) -> Any:
         """A function CDR bytes -> message for ``conn``'s type; :class:`BagError` if the type is unknown."""
@@ -471,7 +651,7 @@ class BagReader:
             if conn.msgdef.format == MessageDefinitionFormat.MSG and conn.msgdef.data:
                 try:
                     store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
-                except Exception as exc:  # noqa: BLE001 - any parse failure means the type stays unknown
+                except Exception as exc:
                     raise BagError(f"bag {self.path}: topic {conn.topic} has unknown message type "
                                    f"{conn.msgtype} and its stored definition does not parse: {exc}") from exc
             else:
@@ -488,7 +668,7 @@ class BagReader:
                 msg = decoders[topic](data)
             except BagError:
                 raise
-            except Exception as exc:  # noqa: BLE001 - rclpy/rosbags raise assorted types on bad CDR
+            except Exception as exc:
                 raise BagError(f"bag {self.path}: cannot deserialize {msgtype} on {topic} at {t} ns: {exc}") from exc
             yield topic, msgtype, t, msg
 

@@ -8,9 +8,10 @@ convention of ``/hand/cam{i}/pose``.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import yaml
@@ -61,7 +62,7 @@ class Intrinsics:
         return bool(np.any(self.D != 0.0))
 
     @classmethod
-    def from_fov(cls, width: int, height: int, hfov_rad: float) -> "Intrinsics":
+    def from_fov(cls, width: int, height: int, hfov_rad: float) -> Intrinsics:
         """Ideal pinhole with square pixels, principal point at the image centre and horizontal field of view."""
         f = 0.5 * width / np.tan(0.5 * hfov_rad)
         k = np.array([[f, 0.0, (width - 1) / 2.0], [0.0, f, (height - 1) / 2.0], [0.0, 0.0, 1.0]])
@@ -94,7 +95,7 @@ class Camera:
     @property
     def T_cam_world(self) -> F64:
         """World-to-camera transform."""
-        return self._T_cam_world  # type: ignore[attr-defined,no-any-return]
+        return self._T_cam_world  # type: ignore[attr-defined]
 
     @property
     def center(self) -> F64:
@@ -114,7 +115,7 @@ class Camera:
 
     @classmethod
     def look_at(cls, name: str, intrinsics: Intrinsics, eye: ArrayLike, target: ArrayLike,
-                up: ArrayLike = (0.0, 0.0, 1.0)) -> "Camera":
+                up: ArrayLike = (0.0, 0.0, 1.0)) -> Camera:
         """Camera at ``eye`` whose optical axis (z) points at ``target``; image 'up' (-y) follows ``up``."""
         eye = np.asarray(eye, dtype=float)
         z = np.asarray(target, dtype=float) - eye
@@ -128,8 +129,8 @@ class Camera:
         return cls(name, intrinsics, make_transform(np.stack([x, y, z], axis=1), eye))
 
 
-def plumb_bob_distort(x: ArrayLike, y: ArrayLike, k1: ArrayLike, k2: ArrayLike, p1: ArrayLike, p2: ArrayLike,
-                      k3: ArrayLike) -> tuple[F64, F64]:
+def plumb_bob_distort(x: F64, y: F64, k1: F64 | float, k2: F64 | float, p1: F64 | float, p2: F64 | float,
+                      k3: F64 | float) -> tuple[F64, F64]:
     """Distorted normalized coordinates (x_d, y_d) under plumb_bob (k1 k2 p1 p2 k3); coefficients broadcast.
 
     The one implementation of the lens model: :func:`project_camera_points` and per-row solvers (bundle adjustment
@@ -250,10 +251,13 @@ def load_rig(path: str | os.PathLike[str]) -> Rig:
 def load_rig_dict(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Load a rig YAML file as a validated plain dict (keeps extra per-camera keys such as ``device``)."""
     rig_from_dict(yaml.safe_load(Path(path).read_text(encoding="utf-8")), str(path))
-    return yaml.safe_load(Path(path).read_text(encoding="utf-8"))  # type: ignore[no-any-return]
+    return yaml.safe_load(Path(path).read_text(encoding="utf-8"))
 
 
 def save_rig(rig: Rig, path: str | os.PathLike[str], overwrite: bool = False,
              extras: Sequence[dict[str, Any]] | None = None) -> Path:
-    """Atomically write ``rig`` as YAML; refuses to replace an existing file unless ``overwrite``."""
+    """Atomically write ``rig`` as YAML; refuses to replace an existing file unless ``overwrite``, and refuses a
+    symbolic link at ``path`` (a save never writes through a link to a file the user did not name)."""
+    if Path(path).is_symlink():
+        raise RigError(f"{path} is a symbolic link (to {os.readlink(path)}); refusing to write the rig through it")
     return atomic_write_text(path, yaml.safe_dump(rig_to_dict(rig, extras), sort_keys=False), overwrite=overwrite)

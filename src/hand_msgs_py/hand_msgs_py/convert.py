@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import array
 import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Literal, TypeAlias
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -24,7 +25,7 @@ from .transforms import make_transform, matrix_to_quat, quat_to_matrix
 
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
-Stamp = Time | int | None
+Stamp: TypeAlias = Time | int | None
 
 #: encoding -> (numpy dtype of one channel, channels); 8UC1/16UC1 are the OpenCV aliases of mono8/mono16.
 IMAGE_ENCODINGS: dict[str, tuple[np.dtype, int]] = {
@@ -153,7 +154,7 @@ def numpy_to_image(arr: ArrayLike, encoding: str, stamp: Stamp = None, frame_id:
 def _cloud_dtype(msg: PointCloud2) -> np.dtype:
     """A structured dtype (itemsize = point_step) describing the cloud's fields, validated against point_step."""
     names, formats, offsets = [], [], []
-    order = ">" if msg.is_bigendian else "<"
+    order: Literal["<", ">"] = ">" if msg.is_bigendian else "<"
     ps = int(msg.point_step)
     for f in msg.fields:
         base = _PF_TO_DTYPE.get(int(f.datatype))
@@ -209,7 +210,7 @@ def pointcloud2_to_xyz(msg: PointCloud2) -> F32:
         raise ConversionError(f"cloud lacks field(s) {missing}; it has {list(names)}")
     out = np.empty((recs.shape[0], 3), np.float32)
     for i, n in enumerate("xyz"):
-        if recs.dtype.fields[n][0].shape:
+        if recs.dtype[n].shape:
             raise ConversionError(f"field {n!r} has count > 1; expected a scalar coordinate")
         out[:, i] = recs[n]
     return out
@@ -257,13 +258,13 @@ def points_to_pointcloud2(xyz: ArrayLike, frame_id: str, stamp: Stamp = None,
     return msg
 
 
-def voxels_to_pointcloud2(centres: ArrayLike, voxel_size: float | ArrayLike, frame_id: str,
+def voxels_to_pointcloud2(centres: ArrayLike, leaf_size: float | ArrayLike, frame_id: str,
                           stamp: Stamp = None) -> PointCloud2:
     """Voxel centres (N, 3) and leaf edge(s) (scalar or (N,), metres) -> cloud with x, y, z, size float32."""
     c = np.asarray(centres, dtype=float)
     if c.ndim != 2 or c.shape[1] != 3:
         raise ConversionError(f"voxel centres must have shape (N, 3), got {c.shape}")
-    s = np.asarray(voxel_size, dtype=np.float32)
+    s = np.asarray(leaf_size, dtype=np.float32)
     if s.ndim == 0:
         s = np.full(c.shape[0], s, dtype=np.float32)
     if s.shape != (c.shape[0],):
@@ -309,10 +310,10 @@ def camera_info_to_intrinsics(msg: CameraInfo) -> Intrinsics:
     if int(msg.binning_x) > 1 or int(msg.binning_y) > 1:
         raise IntrinsicsError(f"binned camera_info ({msg.binning_x}x{msg.binning_y}) is not supported")
     roi = msg.roi
-    if int(roi.width) or int(roi.height) or int(roi.x_offset) or int(roi.y_offset):
-        if (int(roi.x_offset), int(roi.y_offset), int(roi.width), int(roi.height)) != (0, 0, w, h):
-            raise IntrinsicsError(f"camera_info ROI {roi.x_offset},{roi.y_offset} {roi.width}x{roi.height} "
-                                  f"is not supported (full {w}x{h} frames only)")
+    roi_box = (int(roi.x_offset), int(roi.y_offset), int(roi.width), int(roi.height))
+    if any(roi_box) and roi_box != (0, 0, w, h):
+        raise IntrinsicsError(f"camera_info ROI {roi.x_offset},{roi.y_offset} {roi.width}x{roi.height} "
+                              f"is not supported (full {w}x{h} frames only)")
     return Intrinsics(w, h, k, d)
 
 

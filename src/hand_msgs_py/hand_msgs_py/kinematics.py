@@ -44,7 +44,7 @@ def _rz_ry(a: F64, b: F64) -> F64:
 
 @dataclass
 class FKResult:
-    """Link rotations (B, 20, 3, 3) and origins (B, 20, 3) in the parent frame of the wrist, and keypoints (B, 25, 3)."""
+    """Link rotations (B, 20, 3, 3) and origins (B, 20, 3) in the wrist's parent frame, and keypoints (B, 25, 3)."""
 
     link_R: F64
     link_p: F64
@@ -152,7 +152,7 @@ def dh_transform(theta: ArrayLike, d: float, alpha: float, a: float) -> F64:
 def table31_finger_tip(thetas: ArrayLike, lengths: ArrayLike) -> F64:
     """Fingertip in the DH base frame for thesis Table 3.1 (theta1..theta5; lengths l1..l4), as an independent check."""
     th = np.asarray(thetas, dtype=float)
-    l1, l2, l3, l4 = (float(v) for v in lengths)
+    l1, l2, l3, l4 = (float(v) for v in np.asarray(lengths, dtype=float))
     params = [(0.0, -np.pi / 2, l1), (0.0, np.pi / 2, 0.0), (0.0, 0.0, l2), (0.0, 0.0, l3), (0.0, 0.0, l4)]
     t = np.eye(4)
     for i, (d, alpha, a) in enumerate(params):

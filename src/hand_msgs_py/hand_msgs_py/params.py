@@ -21,13 +21,15 @@ from __future__ import annotations
 import ast
 import dataclasses
 import inspect
+import itertools
 import math
 import re
 import textwrap
 import typing
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import Any, Iterable, Mapping, Sequence
+from functools import cache
+from typing import Any
 
 import yaml
 
@@ -100,7 +102,7 @@ def _num(x: float) -> str:
     return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
 
 
-@lru_cache(maxsize=None)
+@cache
 def field_docs(cls: type) -> dict[str, str]:
     """The attribute docstrings of a dataclass (the string literal below each field), whitespace folded."""
     docs: dict[str, str] = {}
@@ -113,7 +115,7 @@ def field_docs(cls: type) -> dict[str, str]:
             continue
         tree = ast.parse(src)
         body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
-        for a, b in zip(body, body[1:]):
+        for a, b in itertools.pairwise(body):
             if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name) and isinstance(b, ast.Expr)
                     and isinstance(b.value, ast.Constant) and isinstance(b.value.value, str)):
                 docs[a.target.id] = " ".join(b.value.value.split())
@@ -263,7 +265,7 @@ def yaml_document(node_name: str, specs: Sequence[ParamSpec], header: str = "") 
     for s in specs:
         text = s.description
         rng = s.range_text()
-        if rng and rng not in text:
+        if rng and rng not in text and not s.choices:
             text = f"{text} Range {rng}."
         for chunk in textwrap.wrap(text, 110) or [""]:
             lines.append(f"    # {chunk}".rstrip())
@@ -280,3 +282,34 @@ def markdown_table(specs: Sequence[ParamSpec]) -> str:
         default = default.removesuffix("...").strip()
         rows.append(f"| `{s.name}` | `{default}` | {s.range_text()} | {s.description.replace('|', '/')} |")
     return "\n".join(rows) + "\n"
+
+
+def check_fields(instance: Any, prefix: str = "") -> None:
+    """Check a config instance's own field values against the ranges and choices its declaration states.
+
+    Meant for ``__post_init__``: the bounds written in the field docstrings (or metadata) are then enforced on
+    direct construction too, so they are stated once.  Nested dataclass fields are left to their own
+    ``__post_init__``.  Raises :class:`ParamError` naming ``prefix`` + the field.
+    """
+    for s in describe(type(instance), prefix):
+        if len(s.path) == 1:
+            s.check(getattr(instance, s.path[0]))
+
+
+_KIND_TYPES: dict[str, tuple[type, ...]] = {"bool": (bool,), "int": (int,), "float": (int, float), "string": (str,)}
+
+
+def check_kind(spec: ParamSpec, value: Any) -> None:
+    """Raise :class:`ParamError` when ``value`` is not of ``spec``'s ROS kind (an int passes for a float; arrays
+    are checked element by element).  Catches a params file or ``--set`` value of the wrong type before use."""
+    kind = spec.kind
+    if kind.endswith("_array"):
+        if not isinstance(value, (list, tuple)):
+            raise ParamError(spec.name, f"must be a list ({kind}), got {value!r}")
+        elem = kind.removesuffix("_array")
+        for v in value:
+            if not isinstance(v, _KIND_TYPES[elem]) or (elem != "bool" and isinstance(v, bool)):
+                raise ParamError(spec.name, f"must be a list of {elem}, got {value!r}")
+        return
+    if not isinstance(value, _KIND_TYPES[kind]) or (kind != "bool" and isinstance(value, bool)):
+        raise ParamError(spec.name, f"must be a {kind}, got {value!r}")

@@ -30,9 +30,10 @@ import copy
 import math
 import os
 import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import yaml
@@ -40,11 +41,20 @@ from numpy.typing import NDArray
 
 from .atomic import atomic_write
 from .errors import ProfileError, ProfileNameError
-from .skeleton import (DIGITS, FINGER_SEGMENTS, FINGERS, JOINT_NAMES, LINK_NAMES, THUMB, THUMB_SEGMENTS,
-                       DIP_COUPLING, default_joint_limits)
+from .skeleton import (
+    DIGITS,
+    DIP_COUPLING,
+    FINGER_SEGMENTS,
+    FINGERS,
+    JOINT_NAMES,
+    LINK_NAMES,
+    THUMB,
+    THUMB_SEGMENTS,
+    default_joint_limits,
+)
 
 SCHEMA_VERSION = 1
-NAME_RE = re.compile(r"^[A-Za-z0-9_-]+$")
+NAME_RE = re.compile(r"[A-Za-z0-9_-]+")  # used with fullmatch: "$" would accept a final newline
 
 
 def segments_of(digit: str) -> tuple[str, ...]:
@@ -115,7 +125,7 @@ class HandProfile:
         digit, seg = link.split("_", 1)
         return self.radii[digit][segments_of(digit).index(seg)]
 
-    def copy(self) -> "HandProfile":
+    def copy(self) -> HandProfile:
         """A deep copy (safe to modify)."""
         return copy.deepcopy(self)
 
@@ -186,8 +196,8 @@ def _vec3(v: Any, path: str) -> NDArray[np.float64]:
 
 
 def check_name(name: Any) -> str:
-    """Validate a profile name against ``[A-Za-z0-9_-]+``."""
-    if not isinstance(name, str) or not NAME_RE.match(name):
+    """Validate a profile name against ``[A-Za-z0-9_-]+`` (the whole string: no trailing newline)."""
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
         raise ProfileNameError("name", f"{name!r} is not a valid profile name (allowed: letters, digits, '_', '-')")
     return name
 
@@ -269,8 +279,8 @@ def profile_from_yaml(text: str, source: str = "<string>") -> HandProfile:
 def save_surface(surface: SurfaceModel, path: str | os.PathLike[str], overwrite: bool = False) -> Path:
     """Atomically write a surface npz."""
     def _w(tmp: Path) -> None:
-        arrays = {"points": surface.points, "link": surface.link, "voxel_size": np.float64(surface.voxel_size),
-                  "link_names": np.array(LINK_NAMES)}
+        arrays: dict[str, Any] = {"points": surface.points, "link": surface.link,
+                                  "voxel_size": np.float64(surface.voxel_size), "link_names": np.array(LINK_NAMES)}
         if surface.normals is not None:
             arrays["normals"] = surface.normals
         with open(tmp, "wb") as fh:
@@ -294,33 +304,43 @@ def load_surface(path: str | os.PathLike[str]) -> SurfaceModel:
         raise ProfileError("surface", f"{p} is not a valid surface file: {exc}") from exc
 
 
+def refuse_symlink(path: str | os.PathLike[str]) -> Path:
+    """``path`` unchanged, or :class:`ProfileNameError` when it is a symbolic link.
+
+    A save replaces the file it is given; through a link it would replace (or, resolved first, overwrite) a file
+    the user did not name, so profile and rig files are never written through one.
+    """
+    p = Path(path)
+    if p.is_symlink():
+        raise ProfileNameError("path", f"{p} is a symbolic link (to {os.readlink(p)}); refusing to write through it")
+    return p
+
+
 def resolve_profile_path(directory: str | os.PathLike[str], name: str) -> Path:
-    """``directory/name.yaml`` after checking the name and that the resolved path stays inside ``directory``."""
+    """``directory/name.yaml`` after checking the name and that it is a plain file (or absent) in ``directory``.
+
+    The directory is resolved; the file name is not: a symbolic link there is refused rather than followed.
+    """
     check_name(name)
     base = Path(directory).resolve()
-    target = (base / f"{name}.yaml").resolve()
-    if base != target.parent:
-        raise ProfileNameError("name", f"profile path {target} escapes the profile directory {base}")
-    return target
+    return refuse_symlink(base / f"{name}.yaml")
 
 
 def save_profile(profile: HandProfile, path: str | os.PathLike[str], overwrite: bool = False) -> Path:
-    """Atomically write the profile YAML (and its surface npz next to it, if the profile has one)."""
+    """Atomically write the profile YAML (and its surface npz next to it, if the profile has one); neither may be a
+    symbolic link."""
     check_name(profile.name)
-    p = Path(path)
+    p = refuse_symlink(path)
     if profile.surface is not None:
         profile.surface_file = profile.surface_file or f"{profile.name}_surface.npz"
-        save_surface(profile.surface, p.parent / profile.surface_file, overwrite=overwrite)
+        save_surface(profile.surface, refuse_symlink(p.parent / profile.surface_file), overwrite=overwrite)
     text = profile_to_yaml(profile)
     return atomic_write(p, lambda tmp: tmp.write_text(text, encoding="utf-8"), overwrite=overwrite)
 
 
 def load_profile(path_or_name: str | os.PathLike[str], load_surface_file: bool = True) -> HandProfile:
-    """Load a profile from a YAML path, a built-in profile by name (``user1`` .. ``child``) or ``generic``."""
+    """Load a profile from a YAML path or a built-in profile by name (``user1`` .. ``child``)."""
     s = str(path_or_name)
-    if s == "generic" and not Path(s).exists():
-        from .generic import generic_profile
-        return generic_profile()
     if s in BUILTIN_PROFILE_NAMES and not Path(s).exists():
         return builtin_profile(s)
     p = Path(s)
@@ -381,14 +401,20 @@ def make_profile(name: str, finger_links_m: Mapping[str, tuple[float, float, flo
                        provenance={"source": "built-in"})
 
 
+def _link4(values: Iterable[float]) -> tuple[float, float, float, float]:
+    """Four link lengths (metacarpal, proximal, middle, distal) as the tuple :func:`make_profile` takes."""
+    a, b, c, d = (float(v) for v in values)
+    return a, b, c, d
+
+
 def builtin_profile(name: str) -> HandProfile:
     """The thesis's measured hands (user1..user3, Table C.1) and a 9-year-old ``child`` (0.75 of the adult mean)."""
     if name in THESIS_LINKS_MM:
-        links = {f: tuple(v / 1000.0 for v in THESIS_LINKS_MM[name][f]) for f in FINGERS}
+        links = {f: _link4(v / 1000.0 for v in THESIS_LINKS_MM[name][f]) for f in FINGERS}
         return make_profile(name, links, _GIRTH[name], f"thesis Table C.1 {name}; thumb/palm/girths from proportions")
     if name == "child":
-        links = {f: tuple(0.75 * np.mean([THESIS_LINKS_MM[u][f][k] for u in THESIS_LINKS_MM]) / 1000.0
-                          for k in range(4)) for f in FINGERS}
+        links = {f: _link4(0.75 * float(np.mean([THESIS_LINKS_MM[u][f][k] for u in THESIS_LINKS_MM])) / 1000.0
+                           for k in range(4)) for f in FINGERS}
         return make_profile("child", links, 1.0, "9-year-old hand: 0.75 x the mean of the thesis's three adults")
     raise ProfileError("name", f"no built-in profile '{name}' (built-ins: {', '.join(BUILTIN_PROFILE_NAMES)})")
 

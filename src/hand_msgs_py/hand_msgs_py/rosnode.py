@@ -9,7 +9,8 @@ shutdown, destroy and try_shutdown in ``finally``) written once; a start-up erro
 from __future__ import annotations
 
 import sys
-from typing import Any, Callable, Sequence, TypeVar
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
@@ -34,7 +35,7 @@ def descriptor(spec: ParamSpec, read_only: bool = True) -> ParameterDescriptor:
     d = ParameterDescriptor(name=spec.name, type=_TYPES[spec.kind], read_only=read_only)
     text = spec.description
     rng = spec.range_text()
-    d.description = f"{text} Range {rng}." if rng and rng not in text else text
+    d.description = f"{text} Range {rng}." if rng and rng not in text and not spec.choices else text
     if spec.choices:
         d.additional_constraints = f"one of: {', '.join(spec.choices)}"
     if spec.kind == "float" and spec.lo is not None and spec.hi is not None:

@@ -33,7 +33,7 @@ nearly rigid, ring and pinky up to 10 and 20 deg); thumb ranges after Cobos et a
 
 from __future__ import annotations
 
-from typing import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -154,7 +154,10 @@ def apply_dip_coupling(q: ArrayLike, ratio: float | None = DIP_COUPLING) -> NDAr
 
 def expand_joints(values: ArrayLike, names: Sequence[str], base: ArrayLike | None = None,
                   dip_ratio: float | None = DIP_COUPLING) -> NDArray[np.float64]:
-    """Scatter (..., k) values for joints ``names`` into full (..., 29) vectors (others from ``base`` or 0), then couple DIPs."""
+    """Scatter (..., k) values for joints ``names`` into full (..., 29) vectors (others from ``base`` or 0).
+
+    Unless ``names`` include a DIP joint, each DIP then follows its PIP by ``dip_ratio`` (None: no coupling).
+    """
     v = np.asarray(values, dtype=float)
     full = np.zeros(v.shape[:-1] + (N_JOINTS,)) if base is None else np.broadcast_to(
         np.asarray(base, dtype=float), v.shape[:-1] + (N_JOINTS,)).copy()

@@ -49,7 +49,7 @@ class VoxelCloud:
         object.__setattr__(self, "leaf_size", s)
 
     @classmethod
-    def from_sizes(cls, centres: ArrayLike, sizes: ArrayLike | float) -> "VoxelCloud":
+    def from_sizes(cls, centres: ArrayLike, sizes: ArrayLike | float) -> VoxelCloud:
         """Build from centres and per-voxel edges (a scalar or ``(N,)``); refuses mixed or invalid edges."""
         c = np.asarray(centres, dtype=np.float64)
         s = np.asarray(sizes, dtype=np.float64)
@@ -61,7 +61,8 @@ class VoxelCloud:
         if n == 0:
             return cls(c.reshape(0, 3), 0.0)
         if not np.isfinite(s).all() or float(s.min()) <= 0:
-            raise VoxelCloudError(f"voxel sizes must be finite and > 0 m, got min {float(np.nanmin(s)) if np.isfinite(s).any() else s[0]!r}")
+            smallest = float(np.nanmin(s)) if np.isfinite(s).any() else s[0]
+            raise VoxelCloudError(f"voxel sizes must be finite and > 0 m, got min {smallest!r}")
         lo, hi = float(s.min()), float(s.max())
         if hi - lo > SIZE_RTOL * hi:
             raise VoxelCloudError(f"voxel cloud mixes leaf sizes {lo:.6g} to {hi:.6g} m; one leaf size per cloud "
@@ -69,7 +70,7 @@ class VoxelCloud:
         return cls(c, hi)
 
     @classmethod
-    def cleaned(cls, centres: ArrayLike, sizes: ArrayLike | float) -> tuple["VoxelCloud", int]:
+    def cleaned(cls, centres: ArrayLike, sizes: ArrayLike | float) -> tuple[VoxelCloud, int]:
         """Like :meth:`from_sizes`, but voxels with a non-finite centre or a non-finite / non-positive edge are
         dropped instead of refusing the cloud; returns ``(cloud, dropped)``. Mixed edges are still refused."""
         c = np.asarray(centres, dtype=np.float64)
@@ -88,7 +89,7 @@ class VoxelCloud:
         return cls.from_sizes(c[good] if dropped else c, s[good] if dropped else s), dropped
 
     @classmethod
-    def empty(cls) -> "VoxelCloud":
+    def empty(cls) -> VoxelCloud:
         """A cloud without voxels (a frame in which nothing was carved)."""
         return cls(np.zeros((0, 3)), 0.0)
 

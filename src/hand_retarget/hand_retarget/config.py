@@ -1,4 +1,5 @@
-"""Validated robot hand configuration: one YAML per robot hand, checked once against its URDF.
+"""Validated robot hand configuration (one YAML per robot hand, checked once against its URDF) and the
+retargeter node's parameters (:class:`RetargeterNodeConfig`, :func:`node_params`).
 
 Schema (version 1; angles in radians, lengths in metres, times in seconds)::
 
@@ -37,14 +38,17 @@ import dataclasses
 import math
 import os
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from hand_msgs_py.contract import TRACKING_OK_TOPIC
+from hand_msgs_py.params import ParamError, ParamSpec, check_fields, describe
 from hand_msgs_py.skeleton import JOINT_NAMES, KEYPOINT_NAMES
 
 from .errors import ConfigError, UrdfError
@@ -53,7 +57,10 @@ from .urdf import RobotModel, load_urdf
 F64 = NDArray[np.float64]
 SCHEMA_VERSION = 1
 MODES = ("joint_map", "vector")
+BACKENDS = ("lm", "scipy")
 MAX_YAML_BYTES = 1024 * 1024
+NODE_NAME = "retargeter"
+TRAJECTORY_TOPIC = "/robot_hand/joint_trajectory"
 
 
 @dataclass(frozen=True)
@@ -88,17 +95,26 @@ class VectorPair:
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    """Safety-filter parameters (see the module docstring for meanings and units)."""
+    """Safety-filter parameters: the ``safety`` section of a robot hand YAML (checked by :func:`validate`)."""
 
     safe_pose: dict[str, float] = field(default_factory=dict)
+    """rad or m per robot joint; joints not named: 0 clamped into their limits."""
     v_max: dict[str, float] = field(default_factory=dict)
+    """Per-joint velocity limits overriding the URDF's (rad/s or m/s)."""
     v_max_scale: float = 1.0
+    """Multiplies every velocity limit (<= 1 slows the robot down), (0, 1]."""
     lowpass_cutoff_hz: float = 0.0
+    """Hz. First-order low-pass on the targets; 0 disables it."""
     input_timeout: float = 0.25
+    """s. Input older than this (by header.stamp) is stale."""
     safe_pose_after: float = 1.0
+    """s. After this long stale or lost, ramp to the safe pose."""
     ramp_speed: float = 0.25
+    """Fraction of v_max used while ramping to the safe pose, (0, 1]."""
     max_dt: float = 0.1
+    """s. Cap on the dt the rate limiter uses (no jump after a pause)."""
     rate_hz: float = 50.0
+    """Hz. Watchdog rate: hold/ramp commands while the input is stale."""
 
 
 @dataclass(frozen=True)
@@ -151,7 +167,7 @@ class RobotHandConfig:
         q = np.array([self.safety.safe_pose.get(n, 0.0) for n in self.joints], dtype=float)
         return np.clip(q, self.lower, self.upper)
 
-    def replace(self, **changes: Any) -> "RobotHandConfig":
+    def replace(self, **changes: Any) -> RobotHandConfig:
         """A copy with top-level fields changed (``safety`` keys may be passed as ``safety={...}``), re-validated."""
         if isinstance(changes.get("safety"), Mapping):
             changes["safety"] = dataclasses.replace(self.safety, **changes["safety"])
@@ -231,26 +247,26 @@ def validate(cfg: RobotHandConfig) -> None:
         _num(p.scale, f"{where}.scale", 0.0, strict_lo=True)
         _num(p.weight, f"{where}.weight", 0.0, strict_lo=True)
     _num(cfg.smoothness, "vector.smoothness", 0.0)
-    for k, v in enumerate(cfg.human_to_robot_rpy):
-        _num(v, f"vector.human_to_robot_rpy[{k}]")
+    for axis, v in enumerate(cfg.human_to_robot_rpy):
+        _num(v, f"vector.human_to_robot_rpy[{axis}]")
     if isinstance(cfg.max_nfev, bool) or not isinstance(cfg.max_nfev, int) or cfg.max_nfev < 1:
         raise ConfigError("vector.max_nfev", f"must be an integer >= 1, got {cfg.max_nfev!r}")
-    s = cfg.safety
-    for n, v in s.safe_pose.items():
+    saf = cfg.safety
+    for n, v in saf.safe_pose.items():
         _robot_joint(m, n, f"safety.safe_pose.{n}")
         lo, hi = m.limits([n])
         _num(v, f"safety.safe_pose.{n}", float(lo[0]), float(hi[0]))
-    for n, v in s.v_max.items():
+    for n, v in saf.v_max.items():
         _robot_joint(m, n, f"safety.v_max.{n}")
         _num(v, f"safety.v_max.{n}", 0.0, strict_lo=True)
-    _num(s.v_max_scale, "safety.v_max_scale", 0.0, 1.0, strict_lo=True)
-    _num(s.lowpass_cutoff_hz, "safety.lowpass_cutoff_hz", 0.0)
-    _num(s.input_timeout, "safety.input_timeout", 0.0, strict_lo=True)
-    _num(s.safe_pose_after, "safety.safe_pose_after", 0.0)
-    _num(s.ramp_speed, "safety.ramp_speed", 0.0, 1.0, strict_lo=True)
-    _num(s.max_dt, "safety.max_dt", 0.0, strict_lo=True)
-    _num(s.rate_hz, "safety.rate_hz", 0.0, strict_lo=True)
-    missing_v = [n for n in m.actuated if m.joints[n].velocity is None and n not in s.v_max]
+    _num(saf.v_max_scale, "safety.v_max_scale", 0.0, 1.0, strict_lo=True)
+    _num(saf.lowpass_cutoff_hz, "safety.lowpass_cutoff_hz", 0.0)
+    _num(saf.input_timeout, "safety.input_timeout", 0.0, strict_lo=True)
+    _num(saf.safe_pose_after, "safety.safe_pose_after", 0.0)
+    _num(saf.ramp_speed, "safety.ramp_speed", 0.0, 1.0, strict_lo=True)
+    _num(saf.max_dt, "safety.max_dt", 0.0, strict_lo=True)
+    _num(saf.rate_hz, "safety.rate_hz", 0.0, strict_lo=True)
+    missing_v = [n for n in m.actuated if m.joints[n].velocity is None and n not in saf.v_max]
     if missing_v:
         raise ConfigError("safety.v_max", f"joints {missing_v} have no URDF velocity limit; give one here")
 
@@ -341,12 +357,16 @@ def config_dirs() -> list[Path]:
     return [Path(__file__).resolve().parent.parent / "config", Path(sys.prefix) / "share" / "hand_retarget" / "config"]
 
 
+#: The node's generated ROS params file lives next to the robot configs but is not one.
+PARAMS_SUFFIX = ".params.yaml"
+
+
 def builtin_names() -> list[str]:
-    """Names of the shipped robot hand configs."""
+    """Names of the shipped robot hand configs (``config/*.yaml`` except the node's ``*.params.yaml``)."""
     names: set[str] = set()
     for d in config_dirs():
         if d.is_dir():
-            names.update(p.stem for p in d.glob("*.yaml"))
+            names.update(p.stem for p in d.glob("*.yaml") if not p.name.endswith(PARAMS_SUFFIX))
     return sorted(names)
 
 
@@ -356,7 +376,7 @@ def resolve_config_path(path_or_name: str | os.PathLike[str]) -> Path:
     if p.is_file():
         return p
     name = str(path_or_name)
-    if "/" not in name and not name.endswith(".yaml"):
+    if "/" not in name and not name.endswith(".yaml") and not name.endswith(PARAMS_SUFFIX.removesuffix(".yaml")):
         for d in config_dirs():
             cand = d / f"{name}.yaml"
             if cand.is_file():
@@ -374,3 +394,58 @@ def load_config(path_or_name: str | os.PathLike[str]) -> RobotHandConfig:
     except yaml.YAMLError as exc:
         raise ConfigError("<file>", f"{p}: malformed YAML: {exc}") from exc
     return config_from_dict(data, p.parent, str(p))
+
+
+#: Node parameters that override the robot YAML's ``safety`` value of the same name when given (>= 0).
+SAFETY_OVERRIDES = ("input_timeout", "safe_pose_after", "lowpass_cutoff_hz", "rate_hz", "v_max_scale")
+
+
+@dataclass(frozen=True)
+class RetargeterNodeConfig:
+    """The retargeter node's parameters; the robot hand itself is the YAML named by ``robot``."""
+
+    robot: str = "allegro_like"
+    """Robot hand config: a built-in name (``allegro_like``, ``five_finger``) or a YAML path."""
+    mode: str = field(default="", metadata={"choices": ("",) + MODES})
+    """``joint_map`` or ``vector``; empty: the robot config's mode."""
+    profile: str = "user1"
+    """Human profile for vector mode (built-in name or YAML path) until one arrives on /hand/user_model."""
+    backend: str = field(default="lm", metadata={"choices": BACKENDS})
+    """Vector-mode solver: ``lm`` (projected Levenberg-Marquardt) or ``scipy`` (scipy.optimize.least_squares)."""
+    publish_trajectory: bool = False
+    """Also publish each command as a one-point trajectory_msgs/JointTrajectory on ``trajectory_topic``."""
+    trajectory_topic: str = TRAJECTORY_TOPIC
+    """Topic of the one-point trajectories (with ``publish_trajectory``)."""
+    tracking_ok_topic: str = TRACKING_OK_TOPIC
+    """std_msgs/Bool from the tracker: false means tracking is lost (hold, then ramp to the safe pose)."""
+    input_timeout: float = -1.0
+    """s. Input older than this (by header.stamp) is stale; negative: the robot config's value. [-1, 3600]"""
+    safe_pose_after: float = -1.0
+    """s. After this long stale or lost, ramp to the safe pose; negative: the robot config's value. [-1, 3600]"""
+    lowpass_cutoff_hz: float = -1.0
+    """Hz. First-order low-pass on the targets (0 disables it); negative: the robot config's value. [-1, 1000]"""
+    rate_hz: float = -1.0
+    """Hz. Watchdog rate of the hold/ramp commands; negative: the robot config's value. [-1, 1000]"""
+    v_max_scale: float = -1.0
+    """Multiplies every velocity limit (<= 1 slows the robot down); negative: the robot config's value. [-1, 1]"""
+
+    def __post_init__(self) -> None:
+        try:
+            check_fields(self)
+        except ParamError as exc:
+            raise ConfigError(exc.name, str(exc).split(": ", 1)[-1]) from exc
+
+    def safety_overrides(self) -> dict[str, float]:
+        """The ``safety`` values this node config sets (the non-negative overrides)."""
+        return {k: float(getattr(self, k)) for k in SAFETY_OVERRIDES if getattr(self, k) >= 0}
+
+    def robot_config(self) -> RobotHandConfig:
+        """The robot hand config named by ``robot`` with the safety overrides applied (validated)."""
+        cfg = load_config(self.robot)
+        overrides = self.safety_overrides()
+        return cfg.replace(safety=overrides) if overrides else cfg
+
+
+def node_params() -> list[ParamSpec]:
+    """Every parameter the retargeter node declares (the fields of :class:`RetargeterNodeConfig`)."""
+    return describe(RetargeterNodeConfig)

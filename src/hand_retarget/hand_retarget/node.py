@@ -3,66 +3,68 @@
 Subscribes to /hand/joint_states (human joints by name), /hand/user_model (latched profile YAML, vector mode),
 /hand/tracking_ok (std_msgs/Bool, optional: false = tracker lost) and /robot_hand/joint_states (measured robot
 state, used for the first command).  Publishes /robot_hand/joint_commands (sensor_msgs/JointState, URDF joint names,
-header.stamp = the input's stamp) and, if ``publish_trajectory``, a one-point trajectory_msgs/JointTrajectory.
-A watchdog timer at ``rate_hz`` publishes hold/ramp commands while the input is stale or lost.
+header.stamp from :attr:`hand_retarget.retarget.Retargeter.stamp_ns`: the input's stamp for a command that answers a
+fresh valid input, else the node clock) and, if ``publish_trajectory``, a one-point trajectory_msgs/JointTrajectory.
+A watchdog timer at ``rate_hz`` publishes hold/ramp commands while the input is stale or lost.  Parameters are
+declared from :class:`hand_retarget.config.RetargeterNodeConfig`.
 """
 
 from __future__ import annotations
 
-import sys
-from typing import Any, Sequence
+from typing import Any
 
-import rclpy
+import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
+from numpy.typing import ArrayLike
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, ROBOT_COMMANDS_TOPIC, ROBOT_STATE_TOPIC, TRACKING_OK_TOPIC, USER_MODEL_TOPIC)
-from hand_msgs_py.qos import latched_qos, reliable_qos
-from hand_msgs_py.convert import stamp_to_ns
+from hand_msgs_py.contract import (
+    DIAGNOSTICS_TOPIC,
+    JOINT_STATES_TOPIC,
+    ROBOT_COMMANDS_TOPIC,
+    ROBOT_STATE_TOPIC,
+    TRACKING_OK_TOPIC,
+    USER_MODEL_TOPIC,
+)
+from hand_msgs_py.convert import ns_to_stamp, stamp_to_ns
 from hand_msgs_py.errors import HandMsgsError
 from hand_msgs_py.profile import load_profile, profile_from_yaml
+from hand_msgs_py.qos import latched_qos, reliable_qos
+from hand_msgs_py.rosnode import declare_config, main_of
 
-from .config import load_config
+from .config import NODE_NAME, TRAJECTORY_TOPIC, RetargeterNodeConfig
 from .errors import RetargetError
 from .retarget import Retargeter
 
-TRAJECTORY_TOPIC = "/robot_hand/joint_trajectory"
+__all__ = ["TRACKING_OK_TOPIC", "TRAJECTORY_TOPIC", "RetargeterNode", "main"]
 
 
 class RetargeterNode(Node):
-    """Thin rclpy layer: parameters -> config, messages -> Retargeter -> messages."""
+    """Thin rclpy layer: parameters (:class:`~hand_retarget.config.RetargeterNodeConfig`) -> robot config,
+    messages -> Retargeter -> messages."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("retargeter", **kwargs)
-        p = self.declare_parameter
-        robot = p("robot", "allegro_like").value
-        mode = p("mode", "").value or None
-        profile_name = p("profile", "user1").value
-        backend = p("backend", "lm").value
-        self.publish_trajectory = bool(p("publish_trajectory", False).value)
-        overrides = {k: float(p(k, -1.0).value) for k in
-                     ("input_timeout", "safe_pose_after", "lowpass_cutoff_hz", "rate_hz", "v_max_scale")}
-        cfg = load_config(robot)
-        safety = {k: v for k, v in overrides.items() if v >= 0}
-        if safety:
-            cfg = cfg.replace(safety=safety)
-        mode = mode or cfg.mode
+        super().__init__(NODE_NAME, **kwargs)
+        self.params: RetargeterNodeConfig = declare_config(self, RetargeterNodeConfig)
+        cfg = self.params.robot_config()
+        mode = self.params.mode or cfg.mode
+        profile_name = self.params.profile
         profile = load_profile(profile_name) if mode == "vector" and profile_name else None
-        self.core = Retargeter(cfg, self._now, mode, profile, backend)
+        self.core = Retargeter(cfg, self._now, mode, profile, self.params.backend,
+                               clock_ns=lambda: self.get_clock().now().nanoseconds)
         self.cfg = cfg
         self.joints = list(cfg.joints)
+        self.publish_trajectory = self.params.publish_trajectory
         self.pub = self.create_publisher(JointState, ROBOT_COMMANDS_TOPIC, reliable_qos())
-        self.traj_pub = (self.create_publisher(JointTrajectory, p("trajectory_topic", TRAJECTORY_TOPIC).value,
-                                               reliable_qos()) if self.publish_trajectory else None)
+        self.traj_pub = (self.create_publisher(JointTrajectory, self.params.trajectory_topic, reliable_qos())
+                         if self.publish_trajectory else None)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joints, reliable_qos())
         self.create_subscription(JointState, ROBOT_STATE_TOPIC, self._on_robot_state, reliable_qos())
-        self.create_subscription(Bool, p("tracking_ok_topic", TRACKING_OK_TOPIC).value, self._on_tracking_ok,
-                                 reliable_qos())
+        self.create_subscription(Bool, self.params.tracking_ok_topic, self._on_tracking_ok, reliable_qos())
         if mode == "vector":
             self.create_subscription(String, USER_MODEL_TOPIC, self._on_profile, latched_qos())
         self.create_timer(1.0 / cfg.safety.rate_hz, self._on_timer)
@@ -77,11 +79,13 @@ class RetargeterNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _publish(self, q: Sequence[float], stamp: Time) -> None:
+    def _publish(self, q: ArrayLike) -> None:
+        """Publish a command with the core's header stamp for it (:attr:`Retargeter.stamp_ns`)."""
+        stamp = self._stamp()
         msg = JointState()
         msg.header.stamp = stamp
         msg.name = self.joints
-        msg.position = [float(v) for v in q]
+        msg.position = [float(v) for v in np.asarray(q, dtype=float)]
         self.pub.publish(msg)
         if self.traj_pub is not None:
             tr = JointTrajectory()
@@ -94,19 +98,24 @@ class RetargeterNode(Node):
             tr.points = [pt]
             self.traj_pub.publish(tr)
 
+    def _stamp(self) -> Time:
+        ns = self.core.stamp_ns
+        return ns_to_stamp(ns) if ns is not None else self.get_clock().now().to_msg()
+
     def _on_joints(self, msg: JointState) -> None:
-        stamp = stamp_to_ns(msg.header.stamp) * 1e-9   # the same int-ns -> s conversion as _now()
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        stamp = stamp_ns * 1e-9   # the same int-ns -> s conversion as _now()
         try:
-            cmd = self.core.process(list(msg.name), list(msg.position), stamp)
+            cmd = self.core.process(list(msg.name), list(msg.position), stamp, stamp_ns)
         except (RetargetError, ValueError) as exc:
             self.get_logger().warning(f"input rejected: {exc}", throttle_duration_sec=2.0)
-            cmd = self.core.filter.update(None, stamp)
+            cmd = self.core.reject(stamp)
         if self.core.last_error:
             self.get_logger().warning(f"holding: {self.core.last_error}", throttle_duration_sec=2.0)
             self.last_problem = self.core.last_error
             self.core.last_error = ""
         if cmd is not None:
-            self._publish(cmd, msg.header.stamp)
+            self._publish(cmd)
 
     def _on_robot_state(self, msg: JointState) -> None:
         if self.core.filter.last is None and self.core.set_measured(list(msg.name), list(msg.position)):
@@ -143,22 +152,11 @@ class RetargeterNode(Node):
     def _on_timer(self) -> None:
         cmd = self.core.tick()
         if cmd is not None:
-            self._publish(cmd, self.get_clock().now().to_msg())
+            self._publish(cmd)
 
 
-def main(args: list[str] | None = None) -> None:
-    """Console entry point ``retargeter``; a bad robot config or profile exits with status 2 and its message."""
-    rclpy.init(args=args)
-    try:
-        node = RetargeterNode()
-    except (RetargetError, HandMsgsError) as exc:
-        print(f"retargeter: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+main = main_of(RetargeterNode, "retargeter", fatal=(RetargetError, HandMsgsError))
+
+
+if __name__ == "__main__":
+    main(None)

@@ -16,13 +16,17 @@ otherwise from the configured safe pose, and moves toward the first target withi
 injected clock (seconds), so tests drive it with a simulated one; ``dt`` is the clock time since the previous command,
 capped at ``max_dt`` so a pause never licenses a jump, and zero if the clock went backwards (a bag loop); the first
 command uses ``first_dt`` (the watchdog period, 1 / ``rate_hz``).
+
+:class:`CommandStamper` gives every command its header stamp: the node clock, except that a command answering a
+fresh valid input carries that input's stamp (which the filter has checked lies within ``input_timeout`` of the node
+clock, so frames can be matched to the commands they produced); stamps are strictly increasing within one time base.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from enum import Enum
-from typing import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -56,7 +60,8 @@ class SafetyFilter:
         for name, arr in (("upper", self.upper), ("v_max", self.v_max)):
             if arr.shape != (n,):
                 raise ConfigError(name, f"expected {n} values, got shape {arr.shape}")
-        if not (np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper)) and np.all(self.lower <= self.upper)):
+        finite = np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper))
+        if not (finite and np.all(self.lower <= self.upper)):
             raise ConfigError("limits", "position limits must be finite with lower <= upper")
         if not (np.all(np.isfinite(self.v_max)) and np.all(self.v_max > 0)):
             raise ConfigError("v_max", f"velocity limits must be finite and > 0, got {self.v_max}")
@@ -91,7 +96,7 @@ class SafetyFilter:
         self.counts = {"valid": 0, "invalid": 0, "stale": 0, "commands": 0}
 
     @classmethod
-    def from_config(cls, cfg: RobotHandConfig, clock: Callable[[], float]) -> "SafetyFilter":
+    def from_config(cls, cfg: RobotHandConfig, clock: Callable[[], float]) -> SafetyFilter:
         """A filter with the limits, velocity bounds, safe pose and timing of a robot config."""
         s = cfg.safety
         return cls(cfg.lower, cfg.upper, cfg.v_max, cfg.safe_pose, clock, s.input_timeout, s.safe_pose_after,
@@ -205,3 +210,39 @@ class SafetyFilter:
             return None
         self.counts["stale"] += 1
         return self._hold_or_ramp(now, since)
+
+
+class CommandStamper:
+    """Header stamps (ns) for commands: from the node clock, strictly increasing, never a rejected input's stamp.
+
+    :meth:`stamp` takes the node clock ``now_ns`` and, for a command that answers a fresh valid input, that input's
+    stamp ``answered_ns``; it echoes the input stamp only when it lies within ``tolerance_ns`` of the clock, else uses
+    the clock.  A stamp not after the previous one becomes previous + 1 ns (counted in ``bumped``).  A clock that
+    goes backwards by more than ``tolerance_ns`` (a bag loop or restarted simulation under ``use_sim_time``) starts
+    a new time base (counted in ``resets``) instead of stamping from the old one forever.
+    """
+
+    def __init__(self, tolerance_ns: int) -> None:
+        if tolerance_ns < 0:
+            raise ConfigError("tolerance_ns", f"must be >= 0, got {tolerance_ns}")
+        self.tolerance_ns = int(tolerance_ns)
+        self.last_ns: int | None = None
+        self._last_now: int | None = None
+        self.bumped = 0
+        self.resets = 0
+
+    def stamp(self, now_ns: int, answered_ns: int | None = None) -> int:
+        """The stamp for a command sent now (see the class docstring)."""
+        now_ns = int(now_ns)
+        if self._last_now is not None and now_ns < self._last_now - self.tolerance_ns:
+            self.last_ns = None
+            self.resets += 1
+        self._last_now = now_ns
+        out = now_ns
+        if answered_ns is not None and abs(int(answered_ns) - now_ns) <= self.tolerance_ns:
+            out = int(answered_ns)
+        if self.last_ns is not None and out <= self.last_ns:
+            out = self.last_ns + 1
+            self.bumped += 1
+        self.last_ns = out
+        return out

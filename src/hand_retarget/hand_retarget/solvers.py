@@ -14,7 +14,7 @@
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -25,12 +25,11 @@ from hand_msgs_py.profile import HandProfile
 from hand_msgs_py.skeleton import JOINT_INDEX, JOINT_NAMES, KEYPOINT_INDEX, N_JOINTS
 from hand_msgs_py.transforms import rpy_to_matrix
 
-from .config import RobotHandConfig
+from .config import BACKENDS, RobotHandConfig
 from .errors import SolverError
 from .urdf import KinematicTree
 
 F64 = NDArray[np.float64]
-BACKENDS = ("lm", "scipy")
 MAX_STEP = 0.5
 """Largest change of any joint in one LM step (rad): a trust region against rank-deficient Gauss-Newton steps."""
 

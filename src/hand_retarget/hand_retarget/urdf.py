@@ -18,9 +18,10 @@ import math
 import os
 import re
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -140,7 +141,12 @@ def _floats(text: str | None, n: int, what: str, default: Sequence[float]) -> F6
     return vals
 
 
+@overload
+def _float_attr(el: ET.Element, key: str, what: str, default: float) -> float: ...
+@overload
+def _float_attr(el: ET.Element, key: str, what: str, default: None) -> float | None: ...
 def _float_attr(el: ET.Element, key: str, what: str, default: float | None) -> float | None:
+    """The finite number in attribute ``key`` of ``el``, or ``default`` when it is absent."""
     s = el.get(key)
     if s is None:
         return default
@@ -348,14 +354,14 @@ class KinematicTree:
         depth = np.zeros(nl, dtype=int)
         for ln in model.links:
             i = self.link_index[ln]
-            r, p, cur = np.eye(3), np.zeros(3), ln
-            while cur in model.parent_joint and not model.parent_joint[cur].moving:
-                j = model.parent_joint[cur]
-                r_o = rpy_to_matrix(j.rpy)
-                p = j.xyz + r_o @ p
+            r, p, link = np.eye(3), np.zeros(3), ln
+            while link in model.parent_joint and not model.parent_joint[link].moving:
+                pj = model.parent_joint[link]
+                r_o = rpy_to_matrix(pj.rpy)
+                p = pj.xyz + r_o @ p
                 r = r_o @ r
-                cur = j.parent
-            anchor[i], fix_r[i], fix_p[i] = self.link_index[cur], r, p
+                link = pj.parent
+            anchor[i], fix_r[i], fix_p[i] = self.link_index[link], r, p
             depth[i] = sum(1 for j in model.chain(ln) if j.moving)
         self.anchor, self.fix_r, self.fix_p = anchor, fix_r, fix_p
         self.revolute = np.array([model.joints[n].type in ("revolute", "continuous") for n in self.joint_names],

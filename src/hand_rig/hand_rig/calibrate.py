@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
@@ -33,8 +34,15 @@ from hand_msgs_py.camera import Camera, Intrinsics, Rig, plumb_bob_distort
 from hand_msgs_py.transforms import invert_transform, make_transform, rot_x
 
 from .charuco import BoardSpec, Detection, collinear
-from .errors import (CalibOptionsError, CalibrationError, CameraNeverSawBoardError, DetectionError, InputError,
-                     TooFewCornersError, ViewGraphError)
+from .errors import (
+    CalibOptionsError,
+    CalibrationError,
+    CameraNeverSawBoardError,
+    DetectionError,
+    InputError,
+    TooFewCornersError,
+    ViewGraphError,
+)
 
 F64 = NDArray[np.float64]
 
@@ -157,7 +165,7 @@ def rodrigues(r: F64) -> F64:
 
 def rotvec(m: F64) -> F64:
     """Rotation matrix -> axis-angle 3-vector (OpenCV Rodrigues)."""
-    return cv2.Rodrigues(np.asarray(m, dtype=float))[0].ravel()
+    return np.asarray(cv2.Rodrigues(np.asarray(m, dtype=float))[0], dtype=np.float64).ravel()
 
 
 def _to_T(rvec: F64, tvec: F64) -> F64:
@@ -207,7 +215,7 @@ def _check_inputs(spec: BoardSpec, names: Sequence[str], sizes: Sequence[tuple[i
                 raise DetectionError(f"view {v}, {names[c]}: corners lie outside the {w}x{h} image")
 
 
-def _components(n: int, edges: NDArray[np.int64]) -> list[list[int]]:
+def _components(n: int, edges: NDArray[np.bool_]) -> list[list[int]]:
     seen = [-1] * n
     comps: list[list[int]] = []
     for s in range(n):
@@ -237,7 +245,7 @@ def _calibrate_intrinsics(spec: BoardSpec, size: tuple[int, int], dets: list[Det
     elif opt.fix_k3:
         flags |= cv2.CALIB_FIX_K3
     try:
-        rms, k, d, rvecs, tvecs, _, _, per_view = cv2.calibrateCameraExtended(
+        rms, k, d, rvecs, tvecs, _, _, per_view = cv2.calibrateCameraExtended(  # type: ignore[call-overload]
             obj, img, (int(size[0]), int(size[1])), None, None, flags=flags)
     except cv2.error as exc:
         raise CalibrationError(f"{name}: OpenCV intrinsic calibration failed: {exc}") from exc
@@ -449,7 +457,7 @@ def calibrate_rig(spec: BoardSpec, names: Sequence[str], sizes: Sequence[tuple[i
     for c in range(n_cam):
         rejected[c]["outliers"] = int(np.sum(~inlier & (cam_i == c)))
     err = np.linalg.norm(residuals_of(sol.x, every).reshape(-1, 2), axis=1)
-    cr, ct, intr, br, bt = unpack(sol.x)
+    cr, ct, intr_x, br, bt = unpack(sol.x)
 
     T_ref_cams = [invert_transform(_to_T(cr[c], ct[c])) for c in range(n_cam)]
     boards_ref = {v: _to_T(br[k], bt[k]) for k, v in enumerate(view_ids)}
@@ -460,10 +468,10 @@ def calibrate_rig(spec: BoardSpec, names: Sequence[str], sizes: Sequence[tuple[i
     cams = []
     reports = []
     for c in range(n_cam):
-        fx, fy, cx, cy = intr[c, :4]
+        fx, fy, cx, cy = intr_x[c, :4]
         K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
         try:
-            intrinsic = Intrinsics(int(sizes[c][0]), int(sizes[c][1]), K, intr[c, 4:9])
+            intrinsic = Intrinsics(int(sizes[c][0]), int(sizes[c][1]), K, intr_x[c, 4:9])
             cams.append(Camera(names[c], intrinsic, T_world_ref @ T_ref_cams[c]))
         except ValueError as exc:
             raise CalibrationError(f"{names[c]}: calibrated parameters are invalid: {exc}") from exc

@@ -122,7 +122,7 @@ class BoardSpec:
                 "legacy_pattern": self.legacy_pattern}
 
     @classmethod
-    def from_dict(cls, data: Any, source: str = "<dict>") -> "BoardSpec":
+    def from_dict(cls, data: Any, source: str = "<dict>") -> BoardSpec:
         """Validated spec from a dict with the keys of :meth:`to_dict`; names the source on error."""
         if not isinstance(data, dict):
             raise BoardSpecError(f"{source}: board spec must be a mapping")
@@ -141,7 +141,7 @@ class BoardSpec:
             raise BoardSpecError(f"{source}: {exc}") from exc
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> "BoardSpec":
+    def load(cls, path: str | os.PathLike[str]) -> BoardSpec:
         """Load a board spec YAML file."""
         p = Path(path)
         if not p.is_file():

@@ -18,8 +18,9 @@ import json
 import re
 import sys
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
@@ -60,15 +61,15 @@ def read_image_folders(root: str | os.PathLike[str], spec: BoardSpec
     views: list[dict[int, Detection]] = []
     view_names = sorted(stems)
     for stem in view_names:
-        dets = {}
+        dets: dict[int, Detection] = {}
         for c, f in sorted(stems[stem].items()):
             img = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
             if img is None:
                 raise InputError(f"cannot read image {f}")
             _check_size(sizes, c, names[c], (img.shape[1], img.shape[0]), str(f))
-            d = detect(spec, img)
-            if len(d):
-                dets[c] = d
+            det = detect(spec, img)
+            if len(det):
+                dets[c] = det
         views.append(dets)
     missing = [names[c] for c, s in enumerate(sizes) if s is None]
     if missing:
@@ -77,11 +78,12 @@ def read_image_folders(root: str | os.PathLike[str], spec: BoardSpec
 
 
 def _check_size(sizes: list[tuple[int, int] | None], c: int, name: str, size: tuple[int, int], where: str) -> None:
-    if sizes[c] is None:
+    known = sizes[c]
+    if known is None:
         sizes[c] = size
-    elif sizes[c] != size:
+    elif known != size:
         raise InputError(f"{where}: {name} image is {size[0]}x{size[1]} but its earlier images are "
-                         f"{sizes[c][0]}x{sizes[c][1]}")
+                         f"{known[0]}x{known[1]}")
 
 
 def read_bag(path: str | os.PathLike[str], spec: BoardSpec, namespace: str = "/hand"
@@ -110,7 +112,8 @@ def read_bag(path: str | os.PathLike[str], spec: BoardSpec, namespace: str = "/h
             if img.dtype != np.uint8:
                 img = (img >> 8).astype(np.uint8)
             if img.ndim == 3:
-                img = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY if msg.encoding == "rgb8" else cv2.COLOR_BGR2GRAY)
+                img = np.asarray(cv2.cvtColor(img, cv2.COLOR_RGB2GRAY if msg.encoding == "rgb8"
+                                              else cv2.COLOR_BGR2GRAY), dtype=np.uint8)
             _check_size(sizes, c, f"cam{c}", (img.shape[1], img.shape[0]), f"bag {path}, {topic}")
             stamp = stamp_to_ns(msg.header.stamp)
             d = detect(spec, img)

@@ -1,4 +1,5 @@
-"""Validated configuration of the camera node: node parameters plus the per-camera capture keys of the rig YAML.
+"""Validated configuration of the camera node: its parameters (:class:`CameraNodeConfig`, :func:`node_params`) plus
+the per-camera capture keys of the rig YAML.
 
 The rig YAML is the one ``hand-rig-calib`` writes (hand_msgs_py.camera schema).  The camera node reads these extra
 keys in each ``cameras[i]`` entry:
@@ -16,7 +17,7 @@ keys in each ``cameras[i]`` entry:
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,9 +25,11 @@ import yaml
 
 from hand_msgs_py.camera import Rig, load_rig_dict, rig_from_dict
 from hand_msgs_py.contract import NAMESPACE, camera_index
+from hand_msgs_py.params import ParamError, ParamSpec, check_fields, describe
 
 from .errors import CaptureConfigError
 
+NODE_NAME = "camera"
 ENCODINGS = ("mono8", "bgr8")
 
 
@@ -97,27 +100,34 @@ def sources_from_rig_dict(data: dict[str, Any], base_dir: str | os.PathLike[str]
 
 @dataclass(frozen=True)
 class CameraNodeConfig:
-    """Parameters of the camera node, validated once (see README: camera node parameters)."""
+    """Parameters of the camera node, validated once (the node declares them from here)."""
 
-    rig_path: str
-    encoding: str = "bgr8"
+    rig: str = ""
+    """Path of the rig YAML (hand-rig-calib's, with a ``device`` key per camera); required."""
+    encoding: str = field(default="bgr8", metadata={"choices": ENCODINGS})
+    """Image encoding published: ``mono8`` or ``bgr8``."""
     rate_hz: float = 30.0
+    """Hz. Capture sets per second (grab all, stamp, retrieve all). (0, 1000]"""
     grab_timeout_s: float = 0.5
+    """s. A camera that has not grabbed within this is missing from the set. (0, 60]"""
     retry_initial_s: float = 0.5
+    """s. First wait before reopening a failed device (doubling up to ``retry_max_s``). (0, 3600]"""
     retry_max_s: float = 10.0
+    """s. Longest wait between reopening attempts (at least ``retry_initial_s``). (0, 3600]"""
     loop_video: bool = True
+    """Rewind a video file at its end instead of reporting it finished."""
     namespace: str = NAMESPACE
+    """Namespace of the camera topics (absolute)."""
     diagnostics_period_s: float = 1.0
+    """s. Period of the /diagnostics message. (0, 60]"""
 
     def __post_init__(self) -> None:
-        if not self.rig_path:
+        if not self.rig:
             raise CaptureConfigError("parameter 'rig' (path of the rig YAML) is required")
-        if self.encoding not in ENCODINGS:
-            raise CaptureConfigError(f"encoding must be one of {ENCODINGS}, got {self.encoding!r}")
-        for name in ("rate_hz", "grab_timeout_s", "retry_initial_s", "retry_max_s", "diagnostics_period_s"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
-                raise CaptureConfigError(f"parameter '{name}' must be a positive number, got {v!r}")
+        try:
+            check_fields(self)
+        except ParamError as exc:
+            raise CaptureConfigError(str(exc)) from exc
         if self.retry_max_s < self.retry_initial_s:
             raise CaptureConfigError(f"retry_max_s ({self.retry_max_s}) must be >= retry_initial_s "
                                      f"({self.retry_initial_s})")
@@ -125,8 +135,8 @@ class CameraNodeConfig:
             raise CaptureConfigError(f"namespace must be absolute (start with '/'), got {self.namespace!r}")
 
     def load_sources(self) -> tuple[Rig, tuple[CameraSource, ...]]:
-        """Read and validate the rig YAML named by ``rig_path``."""
-        p = Path(self.rig_path)
+        """Read and validate the rig YAML named by ``rig``."""
+        p = Path(self.rig)
         try:
             data = load_rig_dict(p)
         except FileNotFoundError as exc:
@@ -134,3 +144,8 @@ class CameraNodeConfig:
         except (ValueError, yaml.YAMLError) as exc:
             raise CaptureConfigError(f"{p}: {exc}") from exc
         return sources_from_rig_dict(data, p.parent, str(p))
+
+
+def node_params() -> list[ParamSpec]:
+    """Every parameter the camera node declares (the fields of :class:`CameraNodeConfig`)."""
+    return describe(CameraNodeConfig)

@@ -10,34 +10,27 @@ from __future__ import annotations
 
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TransformStamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
-from hand_msgs_py.contract import (DIAGNOSTICS_TOPIC, WORLD_FRAME, camera_info_topic, camera_pose_topic, image_topic, optical_frame)
-from hand_msgs_py.qos import latched_qos, reliable_qos
-from hand_msgs_py.convert import (intrinsics_to_camera_info, matrix_to_transform_stamped, ns_to_stamp,
-                                  numpy_to_image)
+from hand_msgs_py.contract import (
+    DIAGNOSTICS_TOPIC,
+    WORLD_FRAME,
+    camera_info_topic,
+    camera_pose_topic,
+    image_topic,
+    optical_frame,
+)
+from hand_msgs_py.convert import intrinsics_to_camera_info, matrix_to_transform_stamped, ns_to_stamp, numpy_to_image
 from hand_msgs_py.errors import HandMsgsError
+from hand_msgs_py.qos import latched_qos, reliable_qos
+from hand_msgs_py.rosnode import declare_config, main_of
 
 from .capture import CameraStatus, DeviceFactory, MultiCapture
-from .config import CameraNodeConfig
+from .config import NODE_NAME, CameraNodeConfig
 from .errors import HandRigError
-
-PARAMETERS: dict[str, Any] = {
-    "rig": "",
-    "encoding": "bgr8",
-    "rate_hz": 30.0,
-    "grab_timeout_s": 0.5,
-    "retry_initial_s": 0.5,
-    "retry_max_s": 10.0,
-    "loop_video": True,
-    "namespace": "/hand",
-    "diagnostics_period_s": 1.0,
-}
 
 
 def diagnostic_status(st: CameraStatus) -> DiagnosticStatus:
@@ -66,16 +59,8 @@ class CameraNode(Node):
     """Thin rclpy layer over MultiCapture; ``device_factory`` replaces cv2.VideoCapture (tests)."""
 
     def __init__(self, device_factory: DeviceFactory | None = None, **kwargs: Any) -> None:
-        super().__init__("camera", **kwargs)
-        for name, default in PARAMETERS.items():
-            self.declare_parameter(name, default)
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
-        self.config = CameraNodeConfig(rig_path=p["rig"], encoding=p["encoding"], rate_hz=float(p["rate_hz"]),
-                                       grab_timeout_s=float(p["grab_timeout_s"]),
-                                       retry_initial_s=float(p["retry_initial_s"]),
-                                       retry_max_s=float(p["retry_max_s"]), loop_video=bool(p["loop_video"]),
-                                       namespace=p["namespace"],
-                                       diagnostics_period_s=float(p["diagnostics_period_s"]))
+        super().__init__(NODE_NAME, **kwargs)
+        self.config = declare_config(self, CameraNodeConfig)
         self.rig, self.sources = self.config.load_sources()
         ns = self.config.namespace
         self._img_pub = {}
@@ -101,7 +86,7 @@ class CameraNode(Node):
         self.incomplete_sets = 0
         self._timer = self.create_timer(1.0 / self.config.rate_hz, self._tick)
         self._diag_timer = self.create_timer(self.config.diagnostics_period_s, self.publish_diagnostics)
-        self.get_logger().info(f"camera node: {len(self.sources)} camera(s) from {self.config.rig_path}, "
+        self.get_logger().info(f"camera node: {len(self.sources)} camera(s) from {self.config.rig}, "
                                f"{self.config.encoding} at {self.config.rate_hz:g} Hz on {ns}/cam*/")
 
     def _tick(self) -> None:
@@ -128,7 +113,7 @@ class CameraNode(Node):
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [diagnostic_status(st) for st in self.capture.status()]
-        summary = DiagnosticStatus(name="hand_rig camera: sets", hardware_id=self.config.rig_path,
+        summary = DiagnosticStatus(name="hand_rig camera: sets", hardware_id=self.config.rig,
                                    level=DiagnosticStatus.OK, message="capture sets")
         summary.values = [KeyValue(key="published", value=str(self.sets_published)),
                           KeyValue(key="incomplete", value=str(self.incomplete_sets))]
@@ -141,19 +126,8 @@ class CameraNode(Node):
         super().destroy_node()
 
 
-def main(args: list[str] | None = None) -> None:
-    """Entry point of ``ros2 run hand_rig camera``."""
-    rclpy.init(args=args)
-    try:
-        node = CameraNode()
-    except HandRigError as exc:
-        rclpy.logging.get_logger("camera").error(f"cannot start: {exc}")
-        rclpy.try_shutdown()
-        raise SystemExit(2) from exc
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+main = main_of(CameraNode, "camera", fatal=(HandRigError, HandMsgsError))
+
+
+if __name__ == "__main__":
+    main(None)

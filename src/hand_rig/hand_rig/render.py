@@ -9,8 +9,9 @@ truth, or a fast detection stand-in for tests) and :func:`add_corner_noise` pert
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any
 
 import cv2
 import numpy as np
@@ -165,7 +166,7 @@ class BoardRenderer:
         """The mono8 image ``camera`` sees of the board at ``T_world_board`` (None: background only)."""
         intr = camera.intrinsics
         s = self.supersample
-        out = np.full((intr.height * s, intr.width * s), float(self.background), np.float32)
+        out: NDArray[np.float32] = np.full((intr.height * s, intr.width * s), float(self.background), np.float32)
         if T_world_board is not None:
             T_cb = camera.T_cam_world @ np.asarray(T_world_board, dtype=float)
             facing = float(-T_cb[:3, 2] @ -T_cb[:3, 3]) > 0.0
@@ -178,8 +179,8 @@ class BoardRenderer:
                 wz = np.where(valid, w, 1.0)
                 mx = np.where(valid, q[..., 0] / wz, -1e6).astype(np.float32)
                 my = np.where(valid, q[..., 1] / wz, -1e6).astype(np.float32)
-                out = cv2.remap(self._board, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                                borderValue=float(self.background))
+                out = np.asarray(cv2.remap(self._board, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                                           borderValue=float(self.background)), dtype=np.float32)
         img = cv2.resize(out, (intr.width, intr.height), interpolation=cv2.INTER_AREA) if s > 1 else out
         if self.image_noise > 0:
             gen = rng if rng is not None else np.random.default_rng()
@@ -198,7 +199,7 @@ class SimulatedViews:
 
 
 def simulate_views(rig: Rig, spec: BoardSpec, n_views: int, rng: np.random.Generator, min_corners: int = 8,
-                   **pose_kw: float) -> SimulatedViews:
+                   **pose_kw: Any) -> SimulatedViews:
     """Sample board poses and record which cameras see at least ``min_corners`` corners of each."""
     poses = sample_board_poses(rig, spec, n_views, rng, **pose_kw)
     seen = [[i for i, cam in enumerate(rig.cameras) if len(project_board(cam, spec, T)) >= min_corners]

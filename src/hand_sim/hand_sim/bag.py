@@ -17,20 +17,27 @@ from __future__ import annotations
 import heapq
 import math
 import os
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import numpy as np
+from std_msgs.msg import String
+
 from hand_msgs_py import contract
 from hand_msgs_py.bagio import BagWriter
 from hand_msgs_py.camera import Rig
-from hand_msgs_py.convert import (intrinsics_to_camera_info, matrix_to_pose_stamped, matrix_to_transform_stamped,
-                                  numpy_to_image, vector_to_joint_state)
+from hand_msgs_py.convert import (
+    intrinsics_to_camera_info,
+    matrix_to_pose_stamped,
+    matrix_to_transform_stamped,
+    numpy_to_image,
+    vector_to_joint_state,
+)
 from hand_msgs_py.profile import HandProfile, profile_to_yaml
 from hand_msgs_py.skeleton import JOINT_NAMES
 from hand_msgs_py.transforms import pose6_to_matrix
-from std_msgs.msg import String
 
 from .errors import SimBagError
 from .motions import Motion

@@ -6,11 +6,14 @@ import argparse
 import json
 import sys
 import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
+from tqdm import tqdm
+
 from hand_msgs_py import contract
 from hand_msgs_py.atomic import atomic_write
 from hand_msgs_py.bagio import BagReader
@@ -19,7 +22,6 @@ from hand_msgs_py.convert import image_to_numpy, stamp_to_ns
 from hand_msgs_py.errors import HandMsgsError
 from hand_msgs_py.profile import load_profile
 from hand_msgs_py.transforms import pose6_to_matrix
-from tqdm import tqdm
 
 from .bag import IMAGE_MODES, write_sim_bag
 from .errors import RenderError, SimError
@@ -56,6 +58,11 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise", default="none", help="silhouette noise preset: none, mild, strong")
 
 
+def _bytes_writer(data: bytes) -> Callable[[Path], object]:
+    """A writer for :func:`atomic_write` that puts ``data`` into the temporary file."""
+    return lambda p: p.write_bytes(data)
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     """Render one frame of a motion to PNGs and print per-camera pixel counts."""
     profile = load_profile(args.profile)
@@ -76,7 +83,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         ok, png = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR) if img.ndim == 3 else img)
         if not ok:
             raise RenderError(f"PNG encoding of the {cam.name} frame failed")
-        atomic_write(path, lambda p, data=png: p.write_bytes(data.tobytes()), overwrite=True)
+        atomic_write(path, _bytes_writer(png.tobytes()), overwrite=True)
         ys, xs = np.nonzero(masks[i])
         bbox = [int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())] if len(xs) else None
         rows.append({"camera": cam.name, "png": str(path), "silhouette_px": int(len(xs)), "bbox_xyxy": bbox})

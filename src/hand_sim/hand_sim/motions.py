@@ -14,15 +14,26 @@ import csv
 import io
 import math
 import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import numpy as np
-from hand_msgs_py.atomic import atomic_write_text
-from hand_msgs_py.skeleton import (DIGITS, FINGERS, GLOBAL_NAMES, JOINT_INDEX, JOINT_NAMES, N_JOINTS, THUMB,
-                                   apply_dip_coupling, default_joint_limits, limits_arrays)
 from numpy.typing import NDArray
+
+from hand_msgs_py.atomic import atomic_write_text
+from hand_msgs_py.skeleton import (
+    DIGITS,
+    FINGERS,
+    GLOBAL_NAMES,
+    JOINT_INDEX,
+    JOINT_NAMES,
+    N_JOINTS,
+    THUMB,
+    apply_dip_coupling,
+    default_joint_limits,
+    limits_arrays,
+)
 
 from .errors import MotionCsvError, MotionError
 from .rig import DEFAULT_WRIST_XYZ
@@ -85,7 +96,7 @@ class Motion:
             raise MotionError(f"motion {self.name!r}: {JOINT_NAMES[j]} = {self.q[i, j]:.4f} rad at t={self.t[i]:.3f}s "
                               f"is outside its limits [{lo[j]:.4f}, {hi[j]:.4f}]")
 
-    def resample(self, fps: float) -> "Motion":
+    def resample(self, fps: float) -> Motion:
         """Linearly interpolated copy at ``fps`` samples per second over the same time span."""
         if not (math.isfinite(fps) and 0.1 <= fps <= 1000.0):
             raise MotionError(f"fps must be in [0.1, 1000], got {fps}")

@@ -20,11 +20,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from hand_msgs_py.kinematics import HandKinematics
 from hand_msgs_py.profile import HandProfile
-from hand_msgs_py.skeleton import (FINGER_SEGMENTS, FINGERS, KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, THUMB,
-                                   THUMB_SEGMENTS)
-from numpy.typing import ArrayLike, NDArray
+from hand_msgs_py.skeleton import FINGER_SEGMENTS, FINGERS, KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, THUMB, THUMB_SEGMENTS
 
 from .errors import RenderError
 
@@ -100,7 +100,8 @@ def hand_primitives(profile: HandProfile, q: ArrayLike, wrist: ArrayLike | None 
     kp = fk.keypoints[0]
     lr = fk.link_R[0]
     ends, radii, links = [], [], []
-    chains = [(f, ("cmc", "mcp", "pip", "dip", "tip"), FINGER_SEGMENTS) for f in FINGERS]
+    chains: list[tuple[str, tuple[str, ...], tuple[str, ...]]] = [
+        (f, ("cmc", "mcp", "pip", "dip", "tip"), FINGER_SEGMENTS) for f in FINGERS]
     chains.append((THUMB, ("cmc", "mcp", "ip", "tip"), THUMB_SEGMENTS))
     for f, names, segs in chains:
         pts = [kp[KEYPOINT_INDEX[f"{f}_{n}"]] for n in names]
@@ -216,20 +217,20 @@ def inside(prims: HandPrimitives, pts: ArrayLike) -> NDArray[np.bool_]:
     return res
 
 
-def voxelize(profile: HandProfile, q: ArrayLike, wrist: ArrayLike | None = None, voxel_size: float = 0.002,
+def voxelize(profile: HandProfile, q: ArrayLike, wrist: ArrayLike | None = None, leaf_size: float = 0.002,
              bounds: tuple[ArrayLike, ArrayLike] | None = None) -> NDArray[np.float32]:
     """(N, 3) float32 centres of the grid cells whose centre is inside the true hand solid.
 
-    The grid is aligned to multiples of ``voxel_size`` in ``world`` (cell centres at (i + 0.5) * voxel_size) and
+    The grid is aligned to multiples of ``leaf_size`` in ``world`` (cell centres at (i + 0.5) * leaf_size) and
     restricted to the primitives' bounding box, intersected with ``bounds`` = (lo, hi) when given.  Each primitive
     is tested only on the sub-block of its own bounding box.
     """
-    if not (np.isfinite(voxel_size) and 1e-4 <= voxel_size <= 0.05):
-        raise RenderError(f"voxel_size must be in [0.0001, 0.05] m, got {voxel_size}")
-    return voxelize_primitives(hand_primitives(profile, q, wrist), voxel_size, bounds)
+    if not (np.isfinite(leaf_size) and 1e-4 <= leaf_size <= 0.05):
+        raise RenderError(f"leaf_size must be in [0.0001, 0.05] m, got {leaf_size}")
+    return voxelize_primitives(hand_primitives(profile, q, wrist), leaf_size, bounds)
 
 
-def voxelize_primitives(prims: HandPrimitives, voxel_size: float = 0.002,
+def voxelize_primitives(prims: HandPrimitives, leaf_size: float = 0.002,
                         bounds: tuple[ArrayLike, ArrayLike] | None = None) -> NDArray[np.float32]:
     """:func:`voxelize` for already computed primitives."""
     lo, hi = prims.bounds()
@@ -238,19 +239,19 @@ def voxelize_primitives(prims: HandPrimitives, voxel_size: float = 0.002,
         lo, hi = np.maximum(lo, blo), np.minimum(hi, bhi)
         if np.any(hi <= lo):
             return np.zeros((0, 3), dtype=np.float32)
-    i0 = np.ceil(lo / voxel_size - 0.5).astype(int)
-    i1 = np.floor(hi / voxel_size - 0.5).astype(int)
+    i0 = np.ceil(lo / leaf_size - 0.5).astype(int)
+    i1 = np.floor(hi / leaf_size - 0.5).astype(int)
     shape = tuple(int(v) for v in np.maximum(i1 - i0 + 1, 0))
     occ = np.zeros(shape, dtype=bool)
     if min(shape) == 0:
         return np.zeros((0, 3), dtype=np.float32)
 
     def block(plo: F64, phi: F64) -> tuple[tuple[slice, ...], F64] | None:
-        a = np.maximum(np.ceil(plo / voxel_size - 0.5).astype(int) - i0, 0)
-        b = np.minimum(np.floor(phi / voxel_size - 0.5).astype(int) - i0 + 1, shape)
+        a = np.maximum(np.ceil(plo / leaf_size - 0.5).astype(int) - i0, 0)
+        b = np.minimum(np.floor(phi / leaf_size - 0.5).astype(int) - i0 + 1, shape)
         if np.any(b <= a):
             return None
-        axes = [(np.arange(a[k], b[k]) + i0[k] + 0.5) * voxel_size for k in range(3)]
+        axes = [(np.arange(a[k], b[k]) + i0[k] + 0.5) * leaf_size for k in range(3)]
         g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
         return (slice(a[0], b[0]), slice(a[1], b[1]), slice(a[2], b[2])), g
 
@@ -273,4 +274,4 @@ def voxelize_primitives(prims: HandPrimitives, voxel_size: float = 0.002,
             sl, g = blk
             occ[sl] |= inside_ellipsoids(g, c[None], r[None], s[None]).reshape(occ[sl].shape)
     idx = np.argwhere(occ)
-    return ((idx + i0 + 0.5) * voxel_size).astype(np.float32)
+    return ((idx + i0 + 0.5) * leaf_size).astype(np.float32)

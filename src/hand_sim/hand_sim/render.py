@@ -19,8 +19,9 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from hand_msgs_py.camera import Rig, project_camera_points
 from numpy.typing import NDArray
+
+from hand_msgs_py.camera import Rig, project_camera_points
 
 from .errors import RenderError
 from .primitives import HandPrimitives
@@ -62,7 +63,7 @@ class SilhouetteNoise:
         return self.jitter_px > 0 or self.speckle_count > 0
 
     @classmethod
-    def preset(cls, name: str) -> "SilhouetteNoise":
+    def preset(cls, name: str) -> SilhouetteNoise:
         """Named presets: ``none``, ``mild`` (1 px jitter, 10 blobs), ``strong`` (3 px jitter, 60 blobs)."""
         presets = {"none": cls(), "mild": cls(1.0, 6.0, 10, 2), "strong": cls(3.0, 8.0, 60, 3)}
         if name not in presets:
@@ -213,7 +214,7 @@ class SilhouetteRenderer:
             noisy += bank[off:off + img.size].reshape(img.shape)
             img = np.clip(noisy, 0, 255).astype(np.uint8)
             if mode == "gray":
-                img = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
+                img = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY).astype(np.uint8, copy=False)
             out.append(img)
         return out
 

@@ -17,9 +17,10 @@ cube; wrist rotations of +-30 deg keep every fingertip inside it.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
+
 from hand_msgs_py import contract
 from hand_msgs_py.camera import Camera, Intrinsics, Rig
 from hand_msgs_py.transforms import make_transform, rpy_to_matrix

@@ -1,69 +1,97 @@
-"""Validated tracker parameters (robot_localization naming where it has one), built once from ROS parameters or a dict.
+"""The tracker's parameters, stated once: every field is a ROS parameter of the node, its docstring the description.
 
-Every field documents its unit and default; :meth:`TrackerConfig.validate` refuses out-of-range values with a
-:class:`ConfigError` naming the parameter.  Process noise is per component and per second (see :mod:`process`).
+:class:`ObservationParams` holds what the observation compares and how noisy it is; :class:`TrackerConfig` extends
+it with the filter's parameters (one flat set of names, robot_localization's where it has one);
+:class:`TrackerNodeConfig` holds the node's own.  A description ending in an interval such as ``(0, 1]`` is that
+parameter's range (:mod:`hand_msgs_py.params`); ``metadata`` gives the others.  The node declares them all
+(:func:`node_params`, in this order) with those descriptions and ranges, and ``config/tracker.yaml`` is generated
+from the same rows.  Constructing a config directly validates it against the same ranges and refuses a bad value
+with a :class:`ConfigError` naming the parameter.  Process noise is per component and per second (see
+:mod:`hand_ukf.process`).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any, Mapping
+from typing import Any
+
+from hand_msgs_py.contract import WORLD_FRAME
+from hand_msgs_py.params import ParamError, ParamSpec, describe
 
 from .errors import ConfigError
-from .observation import ObservationParams
 from .state import resolve_dof_set
 
-OBSERVATION_KINDS = ("ours", "thesis", "silhouette")
+NODE_NAME = "hand_ukf_tracker"
+"""The tracker node's name (its section in ``config/tracker.yaml``)."""
+
+OBSERVATIONS = ("silhouette", "ours", "thesis")
+"""The named observations (compositions of terms in :mod:`hand_ukf.observation`)."""
+
+
+_SPECS: dict[type, dict[str, ParamSpec]] = {}
+
+
+def _specs(cls: type) -> dict[str, ParamSpec]:
+    """The parameter rows of a config class by name (described once per class)."""
+    if cls not in _SPECS:
+        _SPECS[cls] = {s.name: s for s in describe(cls)}
+    return _SPECS[cls]
+
+
+def check_fields(config: Any) -> None:
+    """Check every parameter field of a config dataclass against its declaration (type, range, choices) and
+    normalize it (ints for integers, floats for reals, tuples of floats for arrays); ConfigError names the field.
+    A field with a ``ros_type`` of its own (a union ROS cannot hold) is left to its owner's validation."""
+    specs = _specs(type(config))
+    for f in fields(config):
+        spec = specs.get(f.name)
+        if spec is None or "ros_type" in f.metadata:
+            continue
+        name, value = f.name, getattr(config, f.name)
+        if spec.kind == "int":
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
+                raise ConfigError(name, f"must be an integer in {spec.range_text()}, got {value!r}")
+            value = int(value)
+        elif spec.kind == "float":
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+                raise ConfigError(name, f"must be a finite number, got {value!r}")
+            value = float(value)
+        elif spec.kind == "float_array":
+            try:
+                value = tuple(float(v) for v in value)
+            except (TypeError, ValueError):
+                raise ConfigError(name, f"must be {len(spec.default)} numbers, got {value!r}") from None
+            if len(value) != len(spec.default) or not all(math.isfinite(v) for v in value):
+                raise ConfigError(name, f"must be {len(spec.default)} finite numbers, got {value!r}")
+        elif spec.kind == "bool" and not isinstance(value, bool):
+            raise ConfigError(name, f"must be true or false, got {value!r}")
+        elif spec.kind == "string" and not isinstance(value, str):
+            raise ConfigError(name, f"must be a string, got {value!r}")
+        try:
+            spec.check(value)
+        except ParamError as exc:
+            raise ConfigError(name, str(exc).removeprefix(f"parameter '{name}': ")) from None
+        setattr(config, name, value)
 
 
 @dataclass
-class TrackerConfig:
-    """All tracker parameters with their defaults."""
+class ObservationParams:
+    """Which observation terms compare the model with a frame, their sizes and their noise."""
 
-    frequency: float = 30.0
-    """Hz. Expected voxel rate: the dt of the very first prediction and the node's watchdog timer rate."""
-    sensor_timeout: float = 0.5
-    """s (wall clock, live input only). Without voxels for this long the node publishes tracking_ok = false."""
-    max_dt: float = 0.5
-    """s. A forward gap between stamps longer than this re-initializes (a prediction over it is meaningless)."""
-    jump_back: float = 1.0
-    """s. A stamp older than the last by more than this is a time jump (a bag looping): the filter resets.
-    Older by less (or equal, a duplicate) is an out-of-order input: ignored and counted."""
-    alpha: float = 0.1
-    """Sigma-point spread (0, 1]."""
-    beta: float = 2.0
-    """Prior-distribution parameter (2 for a Gaussian), >= 0."""
-    kappa: float = 0.0
-    """Secondary scaling, n + kappa > 0."""
-    q_translation: tuple[float, float, float] = (1e-5, 1e-3, 0.2)
-    """Process noise of the wrist position: (position m^2/s, velocity (m/s)^2/s, acceleration (m/s^2)^2/s)."""
-    q_rotation: tuple[float, float, float] = (5e-4, 0.05, 5.0)
-    """Process noise of roll, pitch, yaw: (rad^2/s, (rad/s)^2/s, (rad/s^2)^2/s)."""
-    q_joints: tuple[float, float, float] = (1e-2, 0.3, 30.0)
-    """Process noise of the joint angles: (rad^2/s, (rad/s)^2/s, (rad/s^2)^2/s)."""
-    p0_translation: tuple[float, float, float] = (1e-4, 1e-3, 1e-2)
-    """Initial variance of the wrist position, velocity, acceleration (m^2, (m/s)^2, (m/s^2)^2)."""
-    p0_rotation: tuple[float, float, float] = (0.01, 0.05, 0.5)
-    """Initial variance of roll, pitch, yaw and their rates (rad^2, ...)."""
-    p0_joints: tuple[float, float, float] = (0.02, 0.1, 1.0)
-    """Initial variance of the joint angles and their rates (rad^2, ...)."""
-    jitter: float = 1e-12
-    """Added to P's diagonal after every step (keeps it strictly PD), [0, 1e-6]."""
-    dof_set: str | tuple[str, ...] = "default"
-    """``default`` (6 + 16), ``thesis`` (roll/pitch/yaw + 12), ``full`` (6 + 25) or a list of names."""
-    observation: str = "silhouette"
+    observation: str = field(default="silhouette", metadata={"choices": OBSERVATIONS})
     """``silhouette`` (default: rationed model samples against the voxels + silhouette coverage in every camera;
     needs the camera rig), ``ours`` (rationed samples + the voxel -> model term: voxels only, no rig) or ``thesis``
     (the thesis's fixed surface sample, for the ablation)."""
     model_samples: int = 100
-    """Model surface samples shared out over the links by area, [20, 5000] (the per-link floor, doubled fingertips
-    and tip caps add to it: 310 samples with the defaults and the capsule model)."""
+    """Model surface samples shared out over the links by area (the per-link floor, doubled fingertips and tip caps
+    add to it: 310 samples with the defaults and the capsule model), [20, 5000]."""
     min_per_link: int = 10
     """Samples every link gets at least, [1, 100]."""
     voxel_samples: int = 160
-    """Voxels drawn per frame for the voxel -> model term of ``ours``, [0, 5000] (0 disables it; ``silhouette``
-    replaces this term by its coverage term)."""
+    """Voxels drawn per frame for the voxel -> model term of ``ours`` (0 disables it; ``silhouette`` replaces this
+    term by its coverage term), [0, 5000]."""
     k_links: int = 3
     """Candidate capsules per drawn voxel or silhouette coverage pixel (its nearest at the predicted mean), [1, 24]."""
     grid_cell: float = 0.004
@@ -71,12 +99,12 @@ class TrackerConfig:
     grid_margin: float = 0.012
     """m. Margin of the distance field around the cloud, [0, 0.2]."""
     max_distance: float = 0.02
-    """m. Soft cap c of every distance (c tanh(d / c)), [0.002, 0.2]."""
+    """m. Soft cap c of every model -> voxel distance (c tanh(d / c)), [0.002, 0.2]."""
     voxel_cap: float = 0.006
     """m. Soft cap of the voxel -> model distances (small: phantom hull volume must not pull), [0.001, 0.2]."""
-    voxel_source: str = "all"
+    voxel_source: str = field(default="all", metadata={"choices": ("medial", "all")})
     """Where the voxel term draws its voxels: ``medial`` (ridge of the hull's inside distance) or ``all``."""
-    surface: str = "capsules"
+    surface: str = field(default="capsules", metadata={"choices": ("capsules", "profile")})
     """Model samples on ``capsules`` (from the profile's link lengths and girths) or on the profile's calibrated
     surface (``profile``, when it has one)."""
     sigma_model: float = 0.004
@@ -88,145 +116,130 @@ class TrackerConfig:
     silhouette_width: int = 200
     """px. Width of the downsampled silhouette images of the ``silhouette`` observation, [16, 4096]."""
     silhouette_samples: int = 200
-    """Model samples (an even subset of the model term's) projected into every camera, [0, 5000] (0 disables
-    the model -> silhouette part)."""
+    """Model samples (an even subset of the model term's) projected into every camera (0 disables the
+    model -> silhouette part), [0, 5000]."""
     silhouette_coverage: int = 250
-    """Silhouette pixels per camera per frame that a projected capsule must cover, [0, 1000] (0 disables)."""
+    """Silhouette pixels per camera per frame that a projected capsule must cover (0 disables), [0, 1000]."""
     silhouette_cap: float = 100.0
-    """px. Soft cap of the silhouette distances, [0.5, 1000].  Large by default: a silhouette pixel far from every
-    capsule is a finger the model has not followed, and a capped distance would have no gradient to pull it back."""
+    """px. Soft cap of the silhouette distances; large by default: a silhouette pixel far from every capsule is a
+    finger the model has not followed, and a capped distance would have no gradient to pull it back, [0.5, 1000]."""
     sigma_silhouette: float = 0.5
     """px. Measurement noise std of one silhouette distance, (0, 100]."""
     silhouette_shrink: float = 1.0
-    """Where the silhouette term's model samples sit between the capsule axis (0) and its surface (1), [0, 1]:
-    below 1 a calibrated girth that is too big does not push them outside the true silhouettes."""
-    silhouette_source: str = "grid"
+    """Where the silhouette term's model samples sit between the capsule axis (0) and its surface (1): below 1 a
+    calibrated girth that is too big does not push them outside the true silhouettes, [0, 1]."""
+    silhouette_source: str = field(default="grid", metadata={"choices": ("voxels", "grid")})
     """What is projected to form the hull's silhouettes: the surface ``voxels`` of the cloud, or the surface cells of
     the distance field's ``grid`` (``grid_cell``: fewer points, silhouettes up to half a cell fatter)."""
+    seed: int = 0
+    """Seed of the per-frame voxel and pixel draws and of the initialization (deterministic replays),
+    [0, 2147483647]."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Refuse out-of-range values (ConfigError names the parameter)."""
+        check_fields(self)
+
+
+@dataclass
+class TrackerConfig(ObservationParams):
+    """All tracker parameters: the observation's (inherited) and the filter's."""
+
+    frequency: float = 30.0
+    """Hz. Expected voxel rate: the dt of the very first prediction and the node's watchdog timer rate,
+    (0, 1000]."""
+    sensor_timeout: float = 0.5
+    """s, on the node clock (wall time live, /clock with use_sim_time). Without voxels for this long the node
+    publishes tracking_ok = false, (0, 60]."""
+    max_dt: float = 0.5
+    """s. A forward gap between stamps longer than this re-initializes (a prediction over it is meaningless),
+    (0, 10]."""
+    jump_back: float = field(default=1.0, metadata={"range": (0.0, 3600.0)})
+    """s. A stamp older than the last by more than this is a time jump (a bag looping): the filter resets.
+    Older by less (or equal, a duplicate) is an out-of-order input: ignored and counted."""
+    alpha: float = 0.1
+    """Sigma-point spread, (0, 1]."""
+    beta: float = 2.0
+    """Prior-distribution parameter (2 for a Gaussian), [0, 10]."""
+    kappa: float = 0.0
+    """Secondary scaling (n + kappa must be > 0), [-1000, 1000]."""
+    q_translation: tuple[float, float, float] = (1e-5, 1e-3, 0.2)
+    """Process noise of the wrist position: (position m^2/s, velocity (m/s)^2/s, acceleration (m/s^2)^2/s), each
+    in [0, 1e6]."""
+    q_rotation: tuple[float, float, float] = (5e-4, 0.05, 5.0)
+    """Process noise of roll, pitch, yaw: (rad^2/s, (rad/s)^2/s, (rad/s^2)^2/s), each in [0, 1e6]."""
+    q_joints: tuple[float, float, float] = (1e-2, 0.3, 30.0)
+    """Process noise of the joint angles: (rad^2/s, (rad/s)^2/s, (rad/s^2)^2/s), each in [0, 1e6]."""
+    p0_translation: tuple[float, float, float] = (1e-4, 1e-3, 1e-2)
+    """Initial variance of the wrist position, velocity, acceleration (m^2, (m/s)^2, (m/s^2)^2), each in
+    (0, 1e6]."""
+    p0_rotation: tuple[float, float, float] = (0.01, 0.05, 0.5)
+    """Initial variance of roll, pitch, yaw and their rates (rad^2, ...), each in (0, 1e6]."""
+    p0_joints: tuple[float, float, float] = (0.02, 0.1, 1.0)
+    """Initial variance of the joint angles and their rates (rad^2, ...), each in (0, 1e6]."""
+    jitter: float = 1e-12
+    """Added to P's diagonal after every step (keeps it strictly PD), [0, 1e-6]."""
+    dof_set: str | tuple[str, ...] = field(default="default", metadata={"ros_type": "string"})
+    """``default`` (6 + 16), ``thesis`` (roll/pitch/yaw + 12), ``full`` (6 + 25) or a comma-separated list of
+    names."""
     nis_window: int = 30
     """Frames in the NIS window of the divergence test, [1, 10000]."""
     nis_threshold: float = 8.0
     """Divergence when the window's mean NIS / m exceeds this, (0, 1e6]."""
     init_min_voxels: int = 200
     """Voxels a cloud needs to (re-)initialize from, [10, 1e7]."""
-    seed: int = 0
-    """Seed of the per-frame voxel subsample (deterministic replays)."""
-    extra: dict[str, Any] = field(default_factory=dict, repr=False)
 
-    def __post_init__(self) -> None:
-        self.validate()
-
-    # ------------------------------------------------------------------ validation
     def validate(self) -> None:
-        """Refuse out-of-range values (ConfigError names the parameter)."""
-        def rng(name: str, lo: float, hi: float, lo_open: bool = False) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-                raise ConfigError(name, f"must be a finite number, got {v!r}")
-            if (v <= lo if lo_open else v < lo) or v > hi:
-                raise ConfigError(name, f"must be in {'(' if lo_open else '['}{lo}, {hi}], got {v!r}")
-
-        def integer(name: str, lo: int, hi: int) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v or not lo <= v <= hi:
-                raise ConfigError(name, f"must be an integer in [{lo}, {hi}], got {v!r}")
-            setattr(self, name, int(v))
-
-        def triple(name: str, hi: float, strictly: bool) -> None:
-            v = getattr(self, name)
-            try:
-                t = tuple(float(x) for x in v)
-            except (TypeError, ValueError):
-                raise ConfigError(name, f"must be 3 numbers (position, velocity, acceleration), got {v!r}") from None
-            if len(t) != 3 or not all(math.isfinite(x) and (x > 0 if strictly else x >= 0) and x <= hi for x in t):
-                raise ConfigError(name, f"must be 3 {'positive' if strictly else 'non-negative'} finite values "
-                                        f"<= {hi}, got {v!r}")
-            setattr(self, name, t)
-
-        rng("frequency", 0.0, 1000.0, lo_open=True)
-        rng("sensor_timeout", 0.0, 60.0, lo_open=True)
-        rng("max_dt", 0.0, 10.0, lo_open=True)
-        rng("jump_back", 0.0, 3600.0)
-        rng("alpha", 0.0, 1.0, lo_open=True)
-        rng("beta", 0.0, 10.0)
-        rng("kappa", -1e3, 1e3)
-        for n in ("q_translation", "q_rotation", "q_joints"):
-            triple(n, 1e6, strictly=False)
-        for n in ("p0_translation", "p0_rotation", "p0_joints"):
-            triple(n, 1e6, strictly=True)
-        rng("jitter", 0.0, 1e-6)
-        if isinstance(self.dof_set, (list, tuple)):
+        """Refuse out-of-range values and an unknown DOF set (ConfigError names the parameter)."""
+        if isinstance(self.dof_set, str) and "," in self.dof_set:
+            self.dof_set = tuple(s.strip() for s in self.dof_set.split(",") if s.strip())
+        elif isinstance(self.dof_set, (list, tuple)):
             self.dof_set = tuple(str(s) for s in self.dof_set)
         elif not isinstance(self.dof_set, str):
             raise ConfigError("dof_set", f"must be a preset name or a list of names, got {self.dof_set!r}")
+        super().validate()
         g, j = resolve_dof_set(self.dof_set)
         if 3 * (len(g) + len(j)) + self.kappa <= 0:
             raise ConfigError("kappa", f"n + kappa must be > 0 (n = {3 * (len(g) + len(j))}), got {self.kappa}")
-        if self.observation not in OBSERVATION_KINDS:
-            raise ConfigError("observation", f"must be one of {OBSERVATION_KINDS}, got {self.observation!r}")
-        integer("model_samples", 20, 5000)
-        integer("min_per_link", 1, 100)
-        integer("voxel_samples", 0, 5000)
-        integer("k_links", 1, 24)
-        rng("grid_cell", 0.001, 0.02)
-        rng("grid_margin", 0.0, 0.2)
-        rng("max_distance", 0.002, 0.2)
-        rng("voxel_cap", 0.001, 0.2)
-        if self.voxel_source not in ("medial", "all"):
-            raise ConfigError("voxel_source", f"must be 'medial' or 'all', got {self.voxel_source!r}")
-        if self.surface not in ("capsules", "profile"):
-            raise ConfigError("surface", f"must be 'capsules' or 'profile', got {self.surface!r}")
-        rng("sigma_model", 0.0, 0.1, lo_open=True)
-        rng("sigma_voxel", 0.0, 0.1, lo_open=True)
-        integer("thesis_samples", 20, 5000)
-        integer("silhouette_width", 16, 4096)
-        integer("silhouette_samples", 0, 5000)
-        integer("silhouette_coverage", 0, 1000)
-        rng("silhouette_cap", 0.5, 1000.0)
-        rng("sigma_silhouette", 0.0, 100.0, lo_open=True)
-        rng("silhouette_shrink", 0.0, 1.0)
-        if self.silhouette_source not in ("voxels", "grid"):
-            raise ConfigError("silhouette_source", f"must be 'voxels' or 'grid', got {self.silhouette_source!r}")
-        integer("nis_window", 1, 10000)
-        rng("nis_threshold", 0.0, 1e6, lo_open=True)
-        integer("init_min_voxels", 10, 10_000_000)
-        integer("seed", 0, 2 ** 31 - 1)
-
-    # ------------------------------------------------------------------ views
-    def observation_params(self) -> ObservationParams:
-        """The observation's share of the parameters."""
-        shared = {f.name: getattr(self, f.name) for f in fields(ObservationParams) if f.name != "kind"}
-        return ObservationParams(kind=self.observation, **shared)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "TrackerConfig":
+    def from_dict(cls, data: Mapping[str, Any]) -> TrackerConfig:
         """Build from a mapping; unknown keys are refused with the list of known ones."""
-        known = {f.name for f in fields(cls)} - {"extra"}
+        known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ConfigError(unknown[0], f"unknown parameter; known: {', '.join(sorted(known))}")
         return cls(**dict(data))
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict of every parameter (ROS parameter declaration, reports)."""
-        d = asdict(self)
-        d.pop("extra", None)
-        return d
+        """Plain dict of every parameter (reports)."""
+        return asdict(self)
 
 
-PARAMETER_DOCS: dict[str, str] = {}
-"""Parameter name -> its one-line documentation (filled below from the field docstrings in this module)."""
+@dataclass
+class TrackerNodeConfig:
+    """The tracker node's own parameters (declared before :class:`TrackerConfig`'s)."""
+
+    profile: str = ""
+    """A profile YAML path or a built-in name (user1, user2, user3, child); empty: the latched /hand/user_model."""
+    profile_timeout: float = 5.0
+    """s. Without a profile from either source for this long the node fails at start, (0, 3600]."""
+    frame_id: str = WORLD_FRAME
+    """Frame of the published wrist pose and markers."""
+    publish_markers: bool = True
+    """Publish /hand/markers (skeleton LINE_LIST and keypoint SPHERE_LIST)."""
+    rig_file: str = ""
+    """A rig YAML (hand_msgs_py.camera.load_rig) for an observation that needs the cameras; empty: assemble the rig
+    from /hand/cam{i}/camera_info and the latched /hand/cam{i}/pose."""
+    num_cameras: int = 8
+    """Cameras to assemble from the topics when rig_file is empty, [1, 64]."""
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
-def _collect_docs() -> None:
-    import ast
-    import inspect
-    src = inspect.getsource(TrackerConfig)
-    tree = ast.parse(src)
-    body = tree.body[0].body  # type: ignore[attr-defined]
-    for prev, node in zip(body, body[1:]):
-        if isinstance(prev, ast.AnnAssign) and isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant):
-            PARAMETER_DOCS[prev.target.id] = " ".join(str(node.value.value).split())  # type: ignore[attr-defined]
-
-
-_collect_docs()
+def node_params() -> list[ParamSpec]:
+    """Every parameter the tracker node declares, in declaration order (node's own, then the tracker's)."""
+    return describe(TrackerNodeConfig) + describe(TrackerConfig)

@@ -119,7 +119,7 @@ class AdmittingEstimator(ABC):
         """The estimate to return right after a re-initialization inside :meth:`advance` (None: none)."""
         return None
 
-    def on_reset(self) -> None:
+    def on_reset(self) -> None:  # noqa: B027 - an optional hook, empty by default
         """Hook: forget estimator-specific history (e.g. a divergence window) on :meth:`reset`."""
 
     def reset(self) -> None:

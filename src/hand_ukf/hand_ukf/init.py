@@ -5,9 +5,11 @@
 2. The signs are ambiguous: the 4 right-handed sign combinations of (x, y), each also turned about the palm normal by
    -20, 0, +20 deg, give 12 candidate orientations; each is placed so that the model's centroid (open hand) lands on
    the cloud's centroid.
-3. Every candidate is scored by the observation itself in both directions (model samples -> distance field and a
-   voxel subsample -> nearest capsule, all capsules considered), then the best one is refined by a few rounds of a
-   cross-entropy search over the 6 wrist parameters (all candidates scored in one batch per round).
+3. Every candidate is scored in both directions: by the observation's own terms
+   (:meth:`~hand_ukf.observation.CompositeObservation.fit_cost`: model samples -> distance field, and the
+   silhouettes against every capsule when the observation has them) and by a voxel subsample -> nearest capsule,
+   all capsules considered; the best one is then refined by a few rounds of a cross-entropy search over the 6 wrist
+   parameters (all candidates scored in one batch per round).
 """
 
 from __future__ import annotations
@@ -15,43 +17,48 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from hand_msgs_py.transforms import matrix_to_rpy, rot_z
 from hand_msgs_py.skeleton import N_JOINTS
+from hand_msgs_py.transforms import matrix_to_rpy, rot_z
+from hand_msgs_py.voxels import VoxelCloud
 
 from .errors import InitializationError
-from .observation import VoxelObservation
+from .model import HandModel, soft_cap
+from .observation import CompositeObservation
 from .state import StateLayout
 
 F64 = NDArray[np.float64]
 
 
-def _model_centroid(obs: VoxelObservation) -> F64:
+def _model_centroid(model: HandModel) -> F64:
     """Volume-weighted centroid of the open-hand capsule model in the wrist frame."""
-    caps = obs.caps
-    fk = obs.kin.fk(np.zeros(N_JOINTS)[None])
+    caps = model.caps
+    fk = model.kin.fk(np.zeros(N_JOINTS)[None])
     r, p = fk.link_R[0, caps.link], fk.link_p[0, caps.link]
     mid = np.einsum("sij,sj->si", r, 0.5 * (caps.a + caps.b)) + p
     vol = np.pi * (0.5 * (caps.ra + caps.rb)) ** 2 * np.linalg.norm(caps.b - caps.a, axis=1)
     return (vol[:, None] * mid).sum(0) / vol.sum()
 
 
-def _states(layout: StateLayout, wrists: F64) -> F64:
-    """(B, 6) wrist poses with open fingers -> (B, n) states."""
+def _poses(layout: StateLayout, wrists: F64) -> tuple[F64, F64]:
+    """(B, 6) wrist poses with open fingers -> ((B, 29) joints, (B, 6) wrists) within the layout's limits."""
     s = np.zeros((len(wrists), layout.n))
     s[:, :len(layout.globals_)] = wrists[:, layout.g_idx]
-    return layout.constrain(s)
+    return layout.to_pose(layout.constrain(s))
 
 
-def initialize(obs: VoxelObservation, layout: StateLayout, centres: F64, voxel_size: float, min_voxels: int = 200,
-               rounds: int = 4, population: int = 48, seed: int = 0) -> tuple[F64, float]:
-    """Best (6,) wrist pose [x y z roll pitch yaw] for the cloud, with its cost; the filter starts from it."""
-    c = np.asarray(centres, dtype=float)
+def initialize(obs: CompositeObservation, cloud: VoxelCloud, min_voxels: int = 200, rounds: int = 4,
+               population: int = 48, seed: int = 0, voxel_cap: float = 0.006) -> tuple[F64, float]:
+    """Best (6,) wrist pose [x y z roll pitch yaw] for the cloud, with its cost; the filter starts from it.
+
+    The observation is prepared on ``cloud`` (at the first candidate); ``voxel_cap`` is the soft cap of the voxel
+    -> capsule distances."""
+    c = cloud.centres
     if len(c) < min_voxels:
         raise InitializationError(f"cloud has {len(c)} voxels, initialization needs at least {min_voxels}")
     centroid = c.mean(axis=0)
-    evals, evecs = np.linalg.eigh(np.cov((c - centroid).T))
+    _, evecs = np.linalg.eigh(np.cov((c - centroid).T))
     e_major, e_mid = evecs[:, 2], evecs[:, 1]
-    m_c = _model_centroid(obs)
+    m_c = _model_centroid(obs.model)
     cands = []
     for sx in (1.0, -1.0):
         for sy in (1.0, -1.0):
@@ -63,27 +70,26 @@ def initialize(obs: VoxelObservation, layout: StateLayout, centres: F64, voxel_s
     wr = np.asarray(cands)
     rng = np.random.default_rng(seed)
     vox = c[rng.choice(len(c), min(len(c), 300), replace=False)]
-    base_wrist = obs.base_wrist.copy()
-    obs.base_wrist = np.zeros(6)
+    layout = obs.layout
     full = StateLayout(("wrist_x", "wrist_y", "wrist_z", "wrist_roll", "wrist_pitch", "wrist_yaw"), layout.joints)
     full.set_limits(layout.lower, layout.upper)
-    layout_saved = obs.layout
-    obs.layout = full
-    try:
-        obs.set_frame(c, voxel_size, _states(full, wr[:1])[0])
-        cost = obs.full_cost(_states(full, wr), vox)
-        best = wr[int(np.argmin(cost))]
-        best_cost = float(np.min(cost))
-        sd = np.array([0.01, 0.01, 0.01, 0.15, 0.15, 0.15])
-        for _ in range(rounds):
-            pop = best + rng.normal(0.0, 1.0, (population, 6)) * sd
-            pop[0] = best
-            cost = obs.full_cost(_states(full, pop), vox)
-            elite = pop[np.argsort(cost)[: max(4, population // 8)]]
-            if float(np.min(cost)) <= best_cost:
-                best, best_cost = pop[int(np.argmin(cost))], float(np.min(cost))
-            sd = np.maximum(0.5 * sd + 0.5 * elite.std(axis=0), [0.001] * 3 + [0.01] * 3)
-    finally:
-        obs.layout = layout_saved
-        obs.base_wrist = base_wrist
+
+    def cost_of(wrists: F64) -> F64:
+        q, w = _poses(full, wrists)
+        to_caps = obs.model.nearest_capsule_distance(vox, obs.model.poses(q, w))
+        return obs.fit_cost(q, w) + np.mean(soft_cap(to_caps, voxel_cap) ** 2, axis=1)
+
+    obs.prepare_at(cloud, *_poses(full, wr[:1]))
+    cost = cost_of(wr)
+    best = wr[int(np.argmin(cost))]
+    best_cost = float(np.min(cost))
+    sd = np.array([0.01, 0.01, 0.01, 0.15, 0.15, 0.15])
+    for _ in range(rounds):
+        pop = best + rng.normal(0.0, 1.0, (population, 6)) * sd
+        pop[0] = best
+        cost = cost_of(pop)
+        elite = pop[np.argsort(cost)[: max(4, population // 8)]]
+        if float(np.min(cost)) <= best_cost:
+            best, best_cost = pop[int(np.argmin(cost))], float(np.min(cost))
+        sd = np.maximum(0.5 * sd + 0.5 * elite.std(axis=0), [0.001] * 3 + [0.01] * 3)
     return best, best_cost

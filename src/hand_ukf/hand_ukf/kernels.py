@@ -196,5 +196,8 @@ def warm_up() -> None:
     capsule_distances(np.zeros((1, 3), f64), np.zeros((1, 1, 3), f64), np.ones((1, 1, 3), f64), np.ones(1, f64),
                       np.ones(1, f64), np.zeros((1, 1), ip))
     edt(np.ones((2, 2, 2), dtype=np.bool_), 1.0)
-    rasterize(np.zeros((1, 3), f64), np.zeros(3, f64), 1.0, np.ones(3, dtype=np.int64))
+    frozen = np.zeros((1, 3), f64)
+    frozen.setflags(write=False)                       # a VoxelCloud's centres are read-only: their own variant
+    for pts in (np.zeros((1, 3), f64), frozen):
+        rasterize(pts, np.zeros(3, f64), 1.0, np.ones(3, dtype=np.int64))
     trilinear(np.zeros((2, 2, 2), f64), np.zeros((1, 3), f64))

@@ -1,4 +1,4 @@
-"""``hand_ukf tracker``: the rclpy front door of :class:`hand_ukf.tracker.Tracker`.
+"""``hand_ukf tracker``: the rclpy front door of an :class:`~hand_ukf.estimator.Estimator` (by default the UKF).
 
 Subscribes ``/hand/voxels`` (PointCloud2 with a ``size`` field) and the profile (``/hand/user_model``,
 transient-local std_msgs/String YAML, unless the ``profile`` parameter names a file or a built-in profile).
@@ -6,39 +6,52 @@ Publishes ``/hand/joint_states`` (the 29 named joints, coupled DIPs included, ve
 voxels' stamp), ``/hand/wrist_pose`` (PoseStamped in ``world``), ``/hand/markers`` (skeleton LINE_LIST + SPHERE_LIST),
 ``/hand/tracking_ok`` (std_msgs/Bool: false while predicting only, after a reset or without input for
 ``sensor_timeout``) and ``/diagnostics``.  Without a profile within ``profile_timeout`` seconds the node fails at
-start with an error naming both sources.
+start with an error naming both sources.  Every parameter is declared from :mod:`hand_ukf.config` (described and
+ranged: ``ros2 param describe``).
+
+The node knows one estimator seam only: ``estimator_factory(profile, config, rig)`` builds what it drives, so the
+lab's baseline node reuses this node with its own factory (and its own parameters, declared in
+:meth:`TrackerNode.declare_estimator_parameters`).
 """
 
 from __future__ import annotations
 
-import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped, TransformStamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, JointState, PointCloud2
 from std_msgs.msg import Bool, ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from hand_msgs_py import contract, qos
+from hand_msgs_py import contract
 from hand_msgs_py.camera import Rig, load_rig
-from hand_msgs_py.convert import (camera_info_to_intrinsics, matrix_to_pose_stamped, ns_to_stamp, pointcloud2_to_voxels,
-                                  stamp_to_ns, transform_to_matrix, vector_to_joint_state)
+from hand_msgs_py.convert import (
+    matrix_to_pose_stamped,
+    ns_to_stamp,
+    pointcloud2_to_voxels,
+    stamp_to_ns,
+    vector_to_joint_state,
+)
 from hand_msgs_py.errors import ConversionError, HandMsgsError, ProfileError
 from hand_msgs_py.profile import HandProfile, load_profile, profile_from_yaml
+from hand_msgs_py.qos import latched_qos, reliable_qos
+from hand_msgs_py.rig_assembly import CalibrationMessageError, RigAssembler
+from hand_msgs_py.rosnode import declare_config, main_of
 from hand_msgs_py.skeleton import FINGERS, JOINT_NAMES, KEYPOINT_INDEX, THUMB
 from hand_msgs_py.transforms import pose6_to_matrix
+from hand_msgs_py.voxels import VoxelCloud
 
-from .config import TrackerConfig
+from .config import NODE_NAME, TrackerConfig, TrackerNodeConfig
 from .errors import ConfigError, HandUkfError, ProfileSourceError
-from .silhouette_obs import RigAssembler
-from .force import ESTIMATORS, ForceConfig, ForceTracker, make_estimator
-from .tracker import Estimate, Tracker
+from .estimator import Estimate, Estimator
+from .observation import needs_rig as observation_needs_rig
+from .tracker import Tracker
 
 TRACKING_OK_TOPIC = contract.TRACKING_OK_TOPIC
 BONES: tuple[tuple[int, int], ...] = tuple(
@@ -48,80 +61,53 @@ BONES: tuple[tuple[int, int], ...] = tuple(
     + [(KEYPOINT_INDEX[f"{THUMB}_{a}"], KEYPOINT_INDEX[f"{THUMB}_{b}"])
        for a, b in (("cmc", "mcp"), ("mcp", "ip"), ("ip", "tip"))])
 
+EstimatorFactory = Callable[[HandProfile, TrackerConfig, Rig | None], Estimator]
+"""Builds the estimator the node drives from the profile, the tracker config and the rig (None without cameras)."""
 
-def _ros_default(v: Any) -> Any:
-    """A config default as a ROS parameter value (tuples -> lists of floats)."""
-    if isinstance(v, tuple):
-        return [str(x) for x in v] if v and isinstance(v[0], str) else [float(x) for x in v]
-    return v
+
+def ukf_estimator(profile: HandProfile, config: TrackerConfig, rig: Rig | None) -> Estimator:
+    """The default factory: the UKF :class:`~hand_ukf.tracker.Tracker`."""
+    return Tracker(profile, config, rig)
 
 
 class TrackerNode(Node):
-    """Parameters -> TrackerConfig; voxels -> Tracker.step -> joint states, wrist pose, markers, diagnostics."""
+    """Parameters -> configs; voxels -> estimator.step -> joint states, wrist pose, markers, diagnostics.
 
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__("hand_ukf_tracker", **kwargs)
-        defaults = TrackerConfig().to_dict()
-        for name, value in defaults.items():
-            if name == "dof_set":
-                self.declare_parameter(name, "default")
-            else:
-                self.declare_parameter(name, _ros_default(value))
-        self.declare_parameter("profile", "")
-        self.declare_parameter("profile_timeout", 5.0)
-        self.declare_parameter("frame_id", contract.WORLD_FRAME)
-        self.declare_parameter("publish_markers", True)
-        self.declare_parameter("estimator", "ukf")
-        self.declare_parameter("model", "calibrated")
-        for name, value in ForceConfig().to_params().items():
-            self.declare_parameter(name, value)
-        self.declare_parameter("rig_file", "")
-        self.declare_parameter("num_cameras", 8)
-        values = {n: self.get_parameter(n).value for n in defaults}
-        dof = str(values["dof_set"])
-        values["dof_set"] = tuple(s.strip() for s in dof.split(",")) if "," in dof else dof
-        for n, v in values.items():
-            if isinstance(v, list):
-                values[n] = tuple(v)
-        self.config = TrackerConfig.from_dict(values)
-        self.profile_timeout = float(self.get_parameter("profile_timeout").value)
-        if not (0.0 < self.profile_timeout <= 3600.0):
-            raise ConfigError("profile_timeout", f"must be in (0, 3600] s, got {self.profile_timeout}")
-        self.frame_id = str(self.get_parameter("frame_id").value)
-        self.publish_markers = bool(self.get_parameter("publish_markers").value)
-        self.estimator = str(self.get_parameter("estimator").value)
-        if self.estimator not in ESTIMATORS:
-            raise ConfigError("estimator", f"must be one of {ESTIMATORS}, got {self.estimator!r}")
-        self.model = str(self.get_parameter("model").value)
-        if self.model not in ("calibrated", "generic"):
-            raise ConfigError("model", f"must be 'calibrated' or 'generic', got {self.model!r}")
-        if self.model == "generic" and "surface" in defaults:
-            self.config = TrackerConfig.from_dict({**self.config.to_dict(), "surface": "profile"})
-        self.force_config = ForceConfig.from_params({n: self.get_parameter(n).value
-                                                     for n in ForceConfig().to_params()})
+    ``estimator_factory`` (default: the UKF) builds the estimator once the profile (and, when ``needs_rig``, the
+    camera rig) is known; ``needs_rig`` defaults to whether the configured observation needs the cameras."""
 
-        self.tracker: Tracker | ForceTracker | None = None
+    def __init__(self, node_name: str = NODE_NAME, estimator_factory: EstimatorFactory | None = None,
+                 needs_rig: bool | None = None, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.node_config = declare_config(self, TrackerNodeConfig)
+        self.config = declare_config(self, TrackerConfig)
+        self.declare_estimator_parameters()
+        self.profile_timeout = self.node_config.profile_timeout
+        self.frame_id = self.node_config.frame_id
+        self.publish_markers = self.node_config.publish_markers
+        self.estimator_factory = estimator_factory or ukf_estimator
+        self.needs_rig = observation_needs_rig(self.config.observation) if needs_rig is None else bool(needs_rig)
+
+        self.tracker: Estimator | None = None
         self.profile_source = ""
         self.rig: Rig | None = None
         self._pending_profile: tuple[HandProfile, str] | None = None
         self._rig_subs: list[Any] = []
         self.rig_assembler: RigAssembler | None = None
-        self.needs_rig = self.config.observation == "silhouette" and self.estimator == "ukf"
         if self.needs_rig:
             self._setup_rig()
-        self.conversion_errors = 0
         self.inputs_before_tracker = 0
         self._last_input_ns = self.get_clock().now().nanoseconds
         self._timed_out = False
         self._last_status = "waiting for voxels"
 
-        self.pub_js = self.create_publisher(JointState, contract.JOINT_STATES_TOPIC, qos.reliable_qos())
-        self.pub_pose = self.create_publisher(PoseStamped, contract.WRIST_POSE_TOPIC, qos.reliable_qos())
-        self.pub_markers = self.create_publisher(MarkerArray, contract.MARKERS_TOPIC, qos.reliable_qos())
-        self.pub_ok = self.create_publisher(Bool, TRACKING_OK_TOPIC, qos.reliable_qos())
-        self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, qos.reliable_qos())
+        self.pub_js = self.create_publisher(JointState, contract.JOINT_STATES_TOPIC, reliable_qos())
+        self.pub_pose = self.create_publisher(PoseStamped, contract.WRIST_POSE_TOPIC, reliable_qos())
+        self.pub_markers = self.create_publisher(MarkerArray, contract.MARKERS_TOPIC, reliable_qos())
+        self.pub_ok = self.create_publisher(Bool, TRACKING_OK_TOPIC, reliable_qos())
+        self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, reliable_qos())
 
-        path = "generic" if self.model == "generic" else str(self.get_parameter("profile").value)
+        path = self.node_config.profile
         if path:
             try:
                 self._set_profile(load_profile(path), f"parameter profile={path}")
@@ -129,43 +115,44 @@ class TrackerNode(Node):
                 raise ProfileSourceError(f"cannot load the profile named by parameter 'profile' ({path}): {exc}") \
                     from exc
         self.sub_model = self.create_subscription(String, contract.USER_MODEL_TOPIC, self._on_model,
-                                                  qos.latched_qos())
+                                                  latched_qos())
         self.sub_vox = self.create_subscription(PointCloud2, contract.VOXELS_TOPIC, self._on_voxels,
-                                                qos.reliable_qos(depth=5))
+                                                reliable_qos(depth=5))
         self.timer = self.create_timer(1.0 / self.config.frequency, self._watchdog)
 
-    # ------------------------------------------------------------------ camera rig (observation: silhouette)
+    def declare_estimator_parameters(self) -> None:
+        """Hook: declare the estimator's own parameters (runs after the tracker's, before the profile is loaded)."""
+
+    # ------------------------------------------------------------------ camera rig
     def _setup_rig(self) -> None:
-        """The rig from parameter ``rig_file``, else from the latched camera_info/pose topics of ``num_cameras``."""
-        path = str(self.get_parameter("rig_file").value)
+        """The rig from parameter ``rig_file``, else from the camera_info/latched pose topics of ``num_cameras``."""
+        path = self.node_config.rig_file
         if path:
             try:
                 self.rig = load_rig(path)
             except (HandMsgsError, OSError) as exc:
                 raise ConfigError("rig_file", f"cannot load the rig {path!r}: {exc}") from exc
             return
-        n = int(self.get_parameter("num_cameras").value)
-        if not 1 <= n <= 64:
-            raise ConfigError("num_cameras", f"must be in [1, 64], got {n}")
+        n = self.node_config.num_cameras
         self.rig_assembler = RigAssembler(n)
         for i in range(n):
             self._rig_subs.append(self.create_subscription(CameraInfo, contract.camera_info_topic(i),
-                                                           self._rig_cb(i, True), qos.reliable_qos()))
+                                                           self._rig_cb(i, True), reliable_qos()))
             self._rig_subs.append(self.create_subscription(TransformStamped, contract.camera_pose_topic(i),
-                                                           self._rig_cb(i, False), qos.latched_qos()))
+                                                           self._rig_cb(i, False), latched_qos()))
 
-    def _rig_cb(self, i: int, info: bool) -> Any:
+    def _rig_cb(self, i: int, info: bool) -> Callable[[Any], None]:
         def cb(msg: Any) -> None:
             asm = self.rig_assembler
             if asm is None or self.rig is not None:
                 return
             try:
                 if info:
-                    asm.set_intrinsics(i, camera_info_to_intrinsics(msg))
+                    asm.set_camera_info(i, msg)
                 else:
-                    asm.set_pose(i, transform_to_matrix(msg))
-            except HandMsgsError as exc:
-                self.get_logger().warn(f"ignoring bad calibration of cam{i}: {exc}", throttle_duration_sec=2.0)
+                    asm.set_pose(i, msg)
+            except CalibrationMessageError as exc:
+                self.get_logger().warn(f"ignoring bad calibration ({exc.reason}): {exc}", throttle_duration_sec=2.0)
                 return
             rig = asm.rig()
             if rig is not None:
@@ -182,10 +169,9 @@ class TrackerNode(Node):
         if self.needs_rig and self.rig is None:
             self._pending_profile = (profile, source)          # built once the camera rig is complete
             return
-        self.tracker = make_estimator(profile, self.config, self.estimator, self.force_config, self.rig)
+        self.tracker = self.estimator_factory(profile, self.config, self.rig)
         self.profile_source = source
-        self.get_logger().info(f"tracking with profile '{profile.name}' from {source} "
-                               f"(n = {self.tracker.layout.n}, m = {self.tracker.obs.m})")
+        self.get_logger().info(f"tracking with profile '{profile.name}' from {source}: {self.tracker.describe()}")
 
     def _on_model(self, msg: String) -> None:
         if self.profile_source.startswith("parameter"):
@@ -219,13 +205,14 @@ class TrackerNode(Node):
     # ------------------------------------------------------------------ input
     def _rig_wait_message(self) -> str:
         missing = self.rig_assembler.missing if self.rig_assembler is not None else []
-        return (f"waiting for the camera rig (observation 'silhouette'; missing: {', '.join(missing)}): set "
-                f"parameter 'rig_file' or publish the cameras' camera_info and latched pose topics")
+        return (f"waiting for the camera rig (missing: {', '.join(missing)}): set parameter 'rig_file' or publish "
+                f"the cameras' camera_info and latched pose topics")
 
     def _on_voxels(self, msg: PointCloud2) -> None:
         self._last_input_ns = self.get_clock().now().nanoseconds
         self._timed_out = False
-        if self.tracker is None:
+        tracker = self.tracker
+        if tracker is None:
             self.inputs_before_tracker += 1
             if self._pending_profile is not None:
                 self._last_status = self._rig_wait_message()
@@ -235,15 +222,16 @@ class TrackerNode(Node):
             return
         try:
             centres, sizes = pointcloud2_to_voxels(msg)
-        except ConversionError as exc:
-            self.conversion_errors += 1
+            cloud, dropped = VoxelCloud.cleaned(centres, sizes)
+        except ConversionError as exc:                       # malformed, or mixed leaf sizes (VoxelCloudError)
+            tracker.counters.bad_inputs += 1
             self._last_status = f"bad voxel cloud: {exc}"
             self.get_logger().warn(self._last_status, throttle_duration_sec=2.0)
             self._publish_diag(None)
             return
-        stamp = stamp_to_ns(msg.header.stamp)
+        tracker.counters.points_dropped += dropped
         try:
-            est = self.tracker.step(stamp, centres, sizes if len(sizes) else 0.0)
+            est = tracker.step(stamp_to_ns(msg.header.stamp), cloud)
         except HandUkfError as exc:
             self._last_status = f"tracker error: {exc}"
             self.get_logger().error(self._last_status, throttle_duration_sec=2.0)
@@ -313,37 +301,18 @@ class TrackerNode(Node):
                 "reset_reasons": str(c.reset_reasons if c else {}),
                 "stale_stamps_dropped": str(c.stale_stamps if c else 0),
                 "points_dropped": str(c.points_dropped if c else 0),
-                "bad_inputs_dropped": str((c.bad_inputs if c else 0) + self.conversion_errors),
+                "bad_inputs_dropped": str(c.bad_inputs if c else 0),
                 "predict_only": str(c.predict_only if c else 0),
-                "covariance_repairs": str(self.tracker.ukf.repairs if isinstance(self.tracker, Tracker) else 0),
                 "frames": str(c.frames if c else 0),
                 "inputs_dropped_before_tracker": str(self.inputs_before_tracker)}
+        if self.tracker is not None:
+            vals.update(self.tracker.diagnostics())
         st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
         arr.status = [st]
         self.pub_diag.publish(arr)
 
 
-def main(args: list[str] | None = None) -> None:
-    """Entry point of ``ros2 run hand_ukf tracker``; fails at start without a profile (exit status 1)."""
-    rclpy.init(args=args)
-    node: TrackerNode | None = None
-    code = 0
-    try:
-        node = TrackerNode()
-        node.wait_for_profile()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ProfileSourceError, ConfigError) as exc:
-        print(f"hand_ukf tracker: {exc}", file=sys.stderr)
-        code = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if code:
-        sys.exit(code)
-
+main = main_of(TrackerNode, "tracker", start=TrackerNode.wait_for_profile, fatal=(ProfileSourceError, ConfigError))
 
 if __name__ == "__main__":
-    main()
+    main(None)

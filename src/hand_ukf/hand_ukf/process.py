@@ -7,6 +7,8 @@ scaled by ``dt`` so that the noise accumulated over a second does not depend on 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -29,7 +31,7 @@ def process_noise(q_pos: ArrayLike, q_vel: ArrayLike, q_acc: ArrayLike, dt: floa
                                         np.asarray(q_acc, float)]))
 
 
-def transition_fx(k: int) -> "callable":
+def transition_fx(k: int) -> Callable[[F64, float], F64]:
     """Vectorized ``fx(sigmas (N, 3k), dt)`` of the same model, for sigma-point predictors (filterpy, tests)."""
     def fx(s: F64, dt: float) -> F64:
         return s @ transition_matrix(k, dt).T

@@ -2,7 +2,7 @@
 
 A visual hull is bigger than the hand (phantom volume between the fingers and around the palm), so distances to the
 hull are nearly flat over many poses.  Its *silhouettes* are not inflated: projected into the cameras that carved
-it, the hull covers exactly the input silhouettes (up to the voxel discretization).  Two terms, both target 0, in
+it, the hull covers exactly the input silhouettes (up to the voxel discretization).  Two parts, both target 0, in
 pixels of a downsampled image (``width`` columns, the height scaled alike):
 
 1. **model -> silhouette**: a fixed subset of the model's surface samples, projected into every camera, must fall
@@ -22,14 +22,21 @@ needs girths that are not inflated by the hull, which hand_calib's inscribed-rad
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from hand_msgs_py.camera import Camera, Intrinsics, Rig, project_camera_points
+from hand_msgs_py.camera import Intrinsics, Rig, project_camera_points
 
+from .config import ObservationParams
 from .errors import ObservationError
 from .kernels import coverage_distances
+from .model import HandModel, PoseBatch, SurfaceSamples
+
+if TYPE_CHECKING:
+    from .observation import Frame
 
 F64 = NDArray[np.float64]
 
@@ -44,7 +51,7 @@ def _scaled(intr: Intrinsics, width: int) -> tuple[Intrinsics, float]:
     k[1, 1] *= s
     k[0, 2] = (k[0, 2] + 0.5) * s - 0.5
     k[1, 2] = (k[1, 2] + 0.5) * s - 0.5
-    return Intrinsics(int(width), h, k, tuple(intr.D)), s
+    return Intrinsics(int(width), h, k, np.asarray(intr.D, dtype=float)), s
 
 
 def interior(occ: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -103,17 +110,21 @@ def hull_silhouettes(rig_intr: list[Intrinsics], R: F64, t: F64, centres: F64, v
             r_px = 0.5 * voxel_size * float(intr.K[0, 0]) / float(pc[front, 2].min())
             k = 2 * int(np.floor(r_px)) + 1
             if k > 1:
-                img = cv2.dilate(img, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
-        img = cv2.morphologyEx(img, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+                img = np.asarray(cv2.dilate(img, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))), np.uint8)
+        img = np.asarray(cv2.morphologyEx(img, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)), np.uint8)
         out.append(img)
     return out
 
 
-class SilhouetteObservation:
-    """Per-frame silhouettes of the hull and the two silhouette terms for a batch of model poses."""
+class SilhouetteTerm:
+    """The silhouette term of an observation: per-frame silhouettes of the hull, and per pose batch the model
+    samples' outside distances and the coverage pixels' distances to the projected capsules (px, capped)."""
 
-    def __init__(self, rig: Rig, ra: F64, rb: F64, width: int = 320, n_samples: int = 0, coverage: int = 64,
-                 k_caps: int = 3, cap_px: float = 6.0, seed: int = 0) -> None:
+    name = "silhouette"
+
+    def __init__(self, rig: Rig, model: HandModel, link: NDArray[np.intp], local: F64, width: int = 320,
+                 coverage: int = 64, k_caps: int = 3, cap_px: float = 6.0, sigma_px: float = 0.5,
+                 cost_scale: float = 1.0, source: str = "voxels", seed: int = 0) -> None:
         if len(rig) == 0:
             raise ObservationError("the silhouette observation needs a rig with at least one camera")
         if width < 16:
@@ -130,17 +141,35 @@ class SilhouetteObservation:
         self.C = len(rig)
         self.H = max(i.height for i in self.intr)
         self.W = int(width)
-        self.ra, self.rb = np.asarray(ra, float), np.asarray(rb, float)
-        self.n_samples = int(n_samples)
+        self.ra, self.rb = model.caps.ra, model.caps.rb
+        self.link = np.asarray(link, dtype=np.intp)
+        self.local = np.asarray(local, dtype=float)
+        self.n_samples = len(self.link)
         self.coverage = int(coverage)
         self.k = int(min(k_caps, len(self.ra)))
         self.cap = float(cap_px)
+        self.cost_scale = float(cost_scale)
+        self.source = source
         self.m = self.C * (self.n_samples + self.coverage)
+        self.variance = np.full(self.m, float(sigma_px) ** 2)
         self._rng = np.random.default_rng(seed)
         self.sil: list[NDArray[np.uint8]] = []
         self._dt: NDArray[np.float32] | None = None
         self._pix = np.zeros((self.C, self.coverage, 2))
         self._cand = np.zeros((self.C, self.coverage, self.k), dtype=np.intp)
+
+    @classmethod
+    def from_model_samples(cls, rig: Rig, model: HandModel, samples: SurfaceSamples,
+                           p: ObservationParams) -> SilhouetteTerm:
+        """The term of the ``silhouette`` observation: an even subset of the model term's samples (``p``'s sizes,
+        moved toward the capsule axes by ``silhouette_shrink``), scored at initialization in the model term's
+        units (px scaled by ``sigma_model / sigma_silhouette``)."""
+        idx = samples.even_subset(p.silhouette_samples)
+        link = samples.link[idx]
+        local = model.shrunk(samples.local[idx], link, p.silhouette_shrink)
+        return cls(rig, model, link, local, p.silhouette_width, p.silhouette_coverage, k_caps=p.k_links,
+                   cap_px=p.silhouette_cap, sigma_px=p.sigma_silhouette,
+                   cost_scale=p.sigma_model / p.sigma_silhouette, source=p.silhouette_source, seed=p.seed)
 
     # ------------------------------------------------------------------ geometry
     def project(self, pts: F64) -> tuple[F64, F64]:
@@ -177,6 +206,13 @@ class SilhouetteObservation:
         return np.maximum(np.sqrt(dx * dx + dy * dy) - (ra + t * (rb - ra)), 0.0)
 
     # ------------------------------------------------------------------ per frame
+    def prepare(self, frame: Frame) -> None:
+        """This frame's silhouettes (from the grid surface cells of the distance field with ``source="grid"``,
+        else from the cloud's surface voxels), distance transforms and coverage pixels, whose candidate capsules
+        are the nearest in 2D at the predicted mean."""
+        grid = (frame.field.occ, frame.field.lo, frame.field.cell) if self.source == "grid" else None
+        self.set_frame(frame.cloud.centres, frame.cloud.leaf_size, frame.mean.a, frame.mean.b, grid)
+
     def set_frame(self, centres: F64, voxel_size: float, a_mean: F64, b_mean: F64,
                   grid: tuple[NDArray[np.bool_], F64, float] | None = None) -> None:
         """Silhouettes, distance transforms and coverage pixels of this frame; the coverage pixels' candidate
@@ -243,33 +279,12 @@ class SilhouetteObservation:
         v = np.concatenate(out, axis=1)
         return self.cap * np.tanh(v / self.cap)
 
+    def residuals(self, poses: PoseBatch) -> F64:
+        """(N, m) capped px: per camera the samples' outside distances, then the coverage distances."""
+        return self.values(poses.fk.points_on_links(self.link, self.local), poses.a, poses.b)
 
-class RigAssembler:
-    """Collects ``n`` cameras' intrinsics and poses (as they arrive on the camera_info / pose topics) into a Rig."""
-
-    def __init__(self, n: int) -> None:
-        if n < 1:
-            raise ObservationError(f"num_cameras must be >= 1, got {n}")
-        self.n = int(n)
-        self.intr: dict[int, Intrinsics] = {}
-        self.pose: dict[int, F64] = {}
-
-    def set_intrinsics(self, i: int, intr: Intrinsics) -> None:
-        """Camera ``i``'s intrinsics (the latest wins)."""
-        self.intr[int(i)] = intr
-
-    def set_pose(self, i: int, T_world_cam: F64) -> None:
-        """Camera ``i``'s pose world -> cam{i}_optical (the latest wins)."""
-        self.pose[int(i)] = np.asarray(T_world_cam, dtype=float)
-
-    @property
-    def missing(self) -> list[str]:
-        """What is still missing, e.g. ``['cam3 camera_info', 'cam5 pose']``."""
-        return ([f"cam{i} camera_info" for i in range(self.n) if i not in self.intr]
-                + [f"cam{i} pose" for i in range(self.n) if i not in self.pose])
-
-    def rig(self) -> Rig | None:
-        """The rig once every camera has both, else None."""
-        if self.missing:
-            return None
-        return Rig(tuple(Camera(f"cam{i}", self.intr[i], self.pose[i]) for i in range(self.n)))
+    def fit_cost(self, poses: PoseBatch) -> F64:
+        """Mean squared distance per pose against every capsule, in the model term's units (``cost_scale``)."""
+        ds = self.values(poses.fk.points_on_links(self.link, self.local), poses.a, poses.b, all_caps=True)
+        ds = ds * self.cost_scale
+        return np.mean(ds * ds, axis=1)

@@ -22,15 +22,23 @@ pitch and yaw are wrapped to [-pi, pi) and averaged on the circle.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hand_msgs_py.profile import HandProfile
-from hand_msgs_py.skeleton import (DEFAULT_TRACKED_JOINTS, GLOBAL_NAMES, INDEPENDENT_JOINTS, JOINT_NAMES,
-                                   THESIS_TRACKED_JOINTS, apply_dip_coupling, joint_indices, limits_arrays)
+from hand_msgs_py.skeleton import (
+    DEFAULT_TRACKED_JOINTS,
+    GLOBAL_NAMES,
+    INDEPENDENT_JOINTS,
+    JOINT_NAMES,
+    THESIS_TRACKED_JOINTS,
+    apply_dip_coupling,
+    joint_indices,
+    limits_arrays,
+)
 
 from .errors import DofSetError
 
@@ -72,7 +80,7 @@ class StateLayout:
     dip_coupling: float | None = 2.0 / 3.0
 
     @classmethod
-    def from_profile(cls, spec: str | Sequence[str], profile: HandProfile) -> "StateLayout":
+    def from_profile(cls, spec: str | Sequence[str], profile: HandProfile) -> StateLayout:
         """Layout for a DOF set with the profile's joint limits and DIP coupling."""
         g, j = resolve_dof_set(spec)
         lay = cls(g, j, dip_coupling=profile.dip_coupling)

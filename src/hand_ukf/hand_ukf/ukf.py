@@ -26,8 +26,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -184,7 +184,7 @@ class UKF:
         wm, wc = self.points.Wm, self.points.Wc
         wm_d = np.bincount(rep, wm, minlength=len(y))
         wc_d = np.bincount(rep, wc, minlength=len(y))
-        zp = self.z_mean_fn(y, wm_d)
+        zp = self.z_mean_fn(y, wm_d.astype(np.float64, copy=False))
         dz = self.residual_z(y, zp)                        # (D, m): one row per distinct measurement
         dx = self.residual_x(sig, self.x)                  # (N, n)
         nu = self.residual_z(z, zp)

@@ -1,0 +1,34 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>hand_lab</name>
+  <version>0.1.0</version>
+  <description>The laboratory: every stage benchmark, the thesis baselines (virtual-force fitting, generic quadric model), the baseline comparison and the baseline tracker node.</description>
+  <maintainer email="maintainers@hand-teleop.invalid">hand-teleop maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>hand_msgs_py</exec_depend>
+  <exec_depend>hand_sim</exec_depend>
+  <exec_depend>hand_carver</exec_depend>
+  <exec_depend>hand_calib</exec_depend>
+  <exec_depend>hand_ukf</exec_depend>
+  <exec_depend>hand_retarget</exec_depend>
+  <exec_depend>hand_rig</exec_depend>
+  <exec_depend>hand_eval</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- PyPI only, pinned in requirements.txt; no rosdep key exists, these are the rosdep-style names they would get:
+       filterpy (the reference UKF of bench.ukf), open3d (the reference carver of bench.carver) -->
+  <exec_depend>python3-filterpy</exec_depend>
+  <exec_depend>python3-open3d</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
