@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # `make bench`: every stage's benchmark, `python -m hand_lab.bench.<stage>`, one after another, then a report.
 #
-#   scripts/bench.sh [--quick] [STAGE ...]      STAGE: msgs sim carver calib ukf retarget rig graph (default: all)
+#   scripts/bench.sh [--quick] [STAGE ...]      STAGE: msgs sim carver calib ukf retarget rig graph reliability (default: all)
 #
 # Each benchmark prints a table and then one JSON object as its last stdout line. This script keeps that line and
 # writes, under out/bench/ (BENCH_OUT to change):
@@ -18,7 +18,7 @@ cd "$(dirname "$0")/.."
 ROOT=$(pwd)
 PY="$ROOT/.venv/bin/python"
 OUT=${BENCH_OUT:-out/bench}
-ALL=(msgs sim carver calib ukf retarget rig graph)
+ALL=(msgs sim carver calib ukf retarget rig graph reliability)
 
 quick=${BENCH_QUICK:-0}
 stages=()
@@ -46,6 +46,7 @@ quick_args() {
     retarget) echo "--duration 1 --samples 20000 --no-scipy" ;;
     rig) echo "--views 40" ;;
     graph) echo "--runs transport,flat_out" ;;
+    reliability) echo "--quick" ;;
   esac
 }
 
@@ -182,6 +183,10 @@ TARGETS = {
     "rig": [("reproj_rms_px", "<=", 0.5), ("cam_pos_err_mm", "<=", 2), ("cam_rot_err_deg", "<=", 0.2),
             ("focal_err_pct", "<=", 0.5), ("seconds", "<=", 60)],
     "graph": [("e2e_sets_per_s", ">=", 30), ("dropped_at_30hz", "<=", 0), ("latency_ms_median", "<=", 50)],
+    "reliability": [("fuzz_node_deaths", "<=", 0), ("fuzz_bad_outputs", "<=", 0), ("corrupt_bag_silent", "<=", 0),
+                    ("corrupt_bag_tracebacks", "<=", 0), ("recorder_kill_loss_s_max", "<=", 1.0),
+                    ("recorder_kill_gap_frames", "<=", 0), ("command_stamp_regressions", "<=", 0),
+                    ("sockets_off_loopback", "<=", 0)],
 }
 
 

@@ -17,14 +17,19 @@
   <exec_depend>hand_eval</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- PyPI only, pinned in requirements.txt; no rosdep key exists, these are the rosdep-style names they would get:
-       filterpy (the reference UKF of bench.ukf), open3d (the reference carver of bench.carver) -->
+       filterpy (the reference UKF of bench.ukf), open3d (the reference carver of bench.carver), mcap (the independent
+       MCAP reader of bench.reliability) -->
   <exec_depend>python3-filterpy</exec_depend>
   <exec_depend>python3-open3d</exec_depend>
+  <exec_depend>python3-mcap</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -75,7 +75,7 @@ def test_eval_broken_graph_fails_check_naming_metrics(sample_bag: Path, tmp_path
 
 def test_thresholds_parse_and_check(tmp_path: Path) -> None:
     t = load_thresholds(CHECK)
-    assert t["frames_dropped"] == ("max", 1.0)
+    assert t["frames_dropped"] == ("max", 0.0)
     m = {"joint_mae_deg_mean": 3.0, "latency_ms": {"end_to_end": {"p95": 80.0}}, "x": float("nan")}
     assert check_metrics(m, {"joint_mae_deg_mean": ("max", 5.0)}) == []
     fails = check_metrics(m, {"joint_mae_deg_mean": ("max", 2.0), "latency_ms.end_to_end.p95": ("max", 50.0),

@@ -254,3 +254,63 @@ def test_gate_window_pipelines_and_drains() -> None:
         LockstepGate(1.0, window=0)
     with pytest.raises(PlayerError):
         PlayerConfig(lockstep_window=0)
+
+
+def test_restamped_loops_keep_time_going_forward() -> None:
+    """--loop --restamp-loops: each pass shifted by the passes before it (span + one set period): /clock never goes
+    back, and every set, header stamp included, has a stamp of its own."""
+    ft = FakeTime()
+    sent: list[tuple[str, bytes]] = []
+    clocks: list[int] = []
+    cfg = PlayerConfig(rate=4.0, loop=True, max_loops=3, restamp_loops=True)
+    core = PlayerCore(lambda: group_frames(stream(5), is_img), cfg, lambda topic, d: sent.append((topic, d)),
+                      clocks.append, latched=("/info",), now=ft.now, sleep=ft.sleep)
+    stats = core.run()
+    assert stats.loops == 3 and stats.sets == 15
+    assert clocks == sorted(clocks)
+    cam0 = [header_stamp_ns(d) for topic, d in sent if topic == "/cam0/image_raw"]
+    period = NS // 10
+    span = (5 * NS + 4 * period) - (4 * NS) + period                  # first message (latched /info) .. last, + 1
+    assert cam0 == [5 * NS + p * span + k * period for p in range(3) for k in range(5)]
+    assert sorted(stats.sent_wall) == cam0
+    gt = [header_stamp_ns(d) for topic, d in sent if topic == "/gt"]
+    assert gt == cam0
+    plain = PlayerCore(lambda: group_frames(stream(5), is_img), PlayerConfig(rate=4.0, loop=True, max_loops=2),
+                       lambda topic, d: sent.append((topic, d)), None, now=ft.now, sleep=ft.sleep)
+    sent.clear()
+    plain.run()
+    assert [header_stamp_ns(d) for topic, d in sent if topic == "/cam0/image_raw"] == \
+        [5 * NS + k * period for k in range(5)] * 2
+
+
+def test_pause_then_burst() -> None:
+    """A stall at bag time 1.2 s for 2 s: nothing goes out meanwhile (/clock still ticks), then every set that fell
+    due goes out at once, and the rest keep the bag's rate."""
+    stats, sent, clocks, _ = play(PlayerConfig(rate=1.0, pause_at_s=1.2, pause_s=2.0), stream(40, hz=10.0))
+    cam0 = [t for t, topic in sent if topic == "/cam0/image_raw"]
+    gaps = [b - a for a, b in itertools.pairwise(cam0)]
+    big = [i for i, g in enumerate(gaps) if g > 0.5]
+    assert len(big) == 1 and gaps[big[0]] == pytest.approx(2.0, abs=0.15)
+    burst = [g for g in gaps[big[0] + 1:] if g < 0.001]
+    assert len(burst) >= 18                                           # ~2 s of 10 Hz sets at once
+    assert gaps[-1] == pytest.approx(0.1, abs=0.011)
+    assert stats.sets == 40 and clocks == sorted(clocks)
+    with pytest.raises(PlayerError):
+        PlayerConfig(pause_s=-1.0)
+
+
+def test_live_stamps_follow_the_wall_clock() -> None:
+    """--live-stamps: each set's images share one stamp, the wall clock when the set went out, new on every pass."""
+    sent: list[tuple[str, bytes, int]] = []
+    cfg = PlayerConfig(rate=10.0, loop=True, max_loops=2, live_stamps=True, clock=False)
+    core = PlayerCore(lambda: group_frames(stream(5, cams=3), is_img), cfg,
+                      lambda topic, d: sent.append((topic, d, time.time_ns())))
+    stats = core.run()
+    imgs = [(topic, header_stamp_ns(d), t) for topic, d, t in sent if topic.endswith("image_raw")]
+    stamps = [s for _, s, _ in imgs]
+    assert len(set(stamps)) == 10 and stats.sets == 10
+    assert all(stamps[k] == stamps[k + 1] == stamps[k + 2] for k in range(0, 30, 3))
+    assert stamps == sorted(stamps) and sorted(stats.sent_wall) == sorted(set(stamps))
+    assert all(abs(t - s) < 50_000_000 for _, s, t in imgs)
+    with pytest.raises(PlayerError, match="lock-step"):
+        PlayerConfig(lockstep=True, live_stamps=True)

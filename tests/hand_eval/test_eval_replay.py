@@ -26,11 +26,9 @@ def test_real_graph_short_replay_passes_check(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr[-3000:]
     m = json.loads((out / "metrics.json").read_text())
     assert m["sets_sent"] == m["sets_in_window"] >= 15
-    # at most the very first set may go unanswered while the graph warms up (see config/check_sample.yaml)
-    assert m["frames_dropped"] <= 1 and m["lockstep_timeouts"] <= 1
-    assert all(t == 0.0 for t in m["frames_dropped_at_s"])
-    # every answered set is scored (a set dropped because its command came late can still have a tracked pose)
-    assert m["sets_sent"] - m["frames_dropped"] <= m["frames_scored"] <= m["sets_sent"]
+    # every set is answered, the first one included, and scored
+    assert m["frames_dropped"] == 0 and m["lockstep_timeouts"] == 0 and m["frames_dropped_at_s"] == []
+    assert m["frames_scored"] == m["sets_sent"]
     assert set(m["latency_ms"]) == {"carve", "track", "retarget", "end_to_end"}
     assert m["latency_ms"]["carve"]["median"] > 0 and m["latency_ms"]["track"]["median"] > 0
     assert len([k for k in m["silhouette"] if k.startswith("cam")]) == 8

@@ -57,3 +57,26 @@ def test_a_process_dying_at_start_up_ends_the_wait_at_once(tmp_path: Path) -> No
     with pytest.raises(NodeDiedError, match=r"'tracker' died during start-up .*; see the log"):
         session.run()
     assert time.monotonic() - t0 < 20.0
+
+
+@pytest.mark.node
+def test_the_first_set_waits_for_a_slow_tracker(tmp_path: Path) -> None:
+    """A tracker that subscribes to /hand/voxels seconds after its publishers exist (its estimator being built):
+    the session waits for that subscription -- the player's own /hand/voxels probe is not the tracker -- so the
+    first set is answered like every other (it used to be carved before the tracker listened, and never
+    commanded)."""
+    from hand_msgs_py.profile import builtin_profile
+    from hand_sim.bag import write_sim_bag
+    from hand_sim.motions import motion_a
+    from hand_sim.rig import default_rig
+
+    bag = tmp_path / "bag"
+    write_sim_bag(bag, builtin_profile("user1"), default_rig(2, 64, 48), motion_a(fps=10, duration=0.3))
+    stub = str(Path(__file__).with_name("eval_stage_stub.py"))
+    specs = [NodeSpec("carver", [sys.executable, stub, "carver"]),
+             NodeSpec("tracker", [sys.executable, stub, "tracker", "--delay", "4.0"])]
+    log = io.StringIO()
+    session = ReplaySession(bag, specs, PlayerConfig(lockstep=True, lockstep_timeout_s=1.0, lockstep_warmup_s=1.0),
+                            log, startup_timeout=60.0, shutdown_timeout=1.0)
+    res = session.run()
+    assert res.stats.sets == 4 and res.stats.timeouts == 0 and res.stats.acked == 4, (res.stats, log.getvalue()[-2000:])

@@ -149,3 +149,42 @@ def test_node_vector_mode_takes_profile_from_topic(rclpy_context) -> None:
         ex.shutdown()
         node.destroy_node()
         tester.destroy_node()
+
+
+def test_node_judges_a_frame_with_its_own_tracking_ok(rclpy_context) -> None:
+    """The tracker reported "lost" (its watchdog before the first cloud, say); then frame 1 arrives: tracking_ok
+    true, published just before its joint states.  With both waiting when the retargeter next spins, the frame is
+    commanded with its stamp (taking the joint states first judged it with the old "lost" status and never
+    commanded it: the first set of a lock-step replay)."""
+    import time
+
+    ctx = rclpy_context
+    t, args = _isolated(f"rt{os.getpid()}c")
+    node = RetargeterNode(context=ctx, parameter_overrides=[Parameter("robot", value="five_finger"),
+                                                            Parameter("mode", value="joint_map")], cli_args=args)
+    tester = rclpy.create_node("retarget_tester_ok", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(tester)
+    got: list[JointState] = []
+    try:
+        pub = tester.create_publisher(JointState, t[JOINT_STATES_TOPIC], reliable_qos())
+        ok_pub = tester.create_publisher(Bool, t[TRACKING_OK_TOPIC], reliable_qos())
+        tester.create_subscription(JointState, t[ROBOT_COMMANDS_TOPIC], got.append, reliable_qos())
+        for p in (pub, ok_pub):
+            wait_matched(ex, p)
+        ok_pub.publish(Bool(data=False))
+        assert spin_until(ex, lambda: not node.core.filter.tracking_ok, 5.0)
+        for k in range(3):
+            frame = _state(tester, JOINT_NAMES, np.full(len(JOINT_NAMES), 0.1 * k))
+            ok_pub.publish(Bool(data=True))                   # the tracker's order: status, then joint states
+            pub.publish(frame)
+            time.sleep(0.1)                                   # both delivered before the retargeter spins
+            assert spin_until(ex, lambda f=frame: any(c.header.stamp == f.header.stamp for c in got), 5.0), \
+                f"frame {k} was not commanded"
+            ok_pub.publish(Bool(data=False))                  # lost again before the next frame
+            assert spin_until(ex, lambda: not node.core.filter.tracking_ok, 5.0)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        tester.destroy_node()

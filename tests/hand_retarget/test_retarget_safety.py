@@ -308,17 +308,19 @@ def test_stamps_follow_the_clock_for_hold_and_watchdog_commands() -> None:
     clock.t += 0.02
     rt.process(JOINT_NAMES, q, clock.t - 0.01)
     assert rt.stamp_ns == int(round((clock.t - 0.01) * 1e9))
-    for bad in (clock.t + 100.0, 0.0):
+    answered = rt.stamp_ns
+    tol = int(round(CFG.safety.input_timeout * 1e9))
+    for k, bad in enumerate((clock.t + 100.0, 0.0)):      # holds: just after the last answer (still the newest)
         clock.t += 0.02
         assert rt.process(JOINT_NAMES, q, bad) is not None
-        assert rt.stamp_ns == int(round(clock.t * 1e9))
-    clock.t += 1.0
-    assert rt.tick() is not None and rt.stamp_ns == int(round(clock.t * 1e9))
+        assert rt.stamp_ns == answered + k + 1
+    clock.t += 1.0                                        # then the oldest stamp a fresh input may still carry
+    assert rt.tick() is not None and rt.stamp_ns == int(round(clock.t * 1e9)) - tol
     clock.t += 0.02
-    assert rt.reject(None) is not None and rt.stamp_ns == int(round(clock.t * 1e9))
+    assert rt.reject(None) is not None and rt.stamp_ns == int(round(clock.t * 1e9)) - tol
     clock.t -= 60.0            # a bag loop under use_sim_time: a new time base, not stamps stuck in the future
     rt.tick()
-    assert rt.stamp_ns == int(round(clock.t * 1e9)) and rt.stamper.resets == 1
+    assert rt.stamp_ns == int(round(clock.t * 1e9)) - tol and rt.stamper.resets == 1
 
 
 @pytest.mark.parametrize("value", [1e308, -1e308, 1e6, 7.0, -3.0])
@@ -352,3 +354,51 @@ def test_unreadable_positions_hold_instead_of_raising() -> None:
     held = rt.process(JOINT_NAMES, ["x"] * len(JOINT_NAMES), clock.t)
     np.testing.assert_array_equal(held, last)
     assert "input rejected" in rt.last_error
+
+
+def test_every_fresh_input_after_a_stall_is_answered_with_its_own_stamp() -> None:
+    """The tracker stalls: a run of frames arrives late together (stale: held), then the stream resumes at its usual
+    80 ms latency.  Each fresh frame is commanded with its own stamp; the holds before them are stamped no later
+    than a fresh frame can be, so no answer is renumbered (a hold stamped with the plain clock used to push the next
+    latency / period answers off their frames: the real-rate graph commanded 69 of 145 tracked frames)."""
+    clock = Clock(1_700_000_000.0)
+    rt = Retargeter(CFG, clock, "joint_map")
+    q = np.zeros(len(JOINT_NAMES))
+    period = 1.0 / CFG.safety.rate_hz
+    t0 = clock.t
+    fresh: list[int] = []
+    answered: list[int] = []
+    for k in range(150):
+        capture = t0 + k / 30.0
+        arrival = capture + 0.08
+        if 40 <= k < 52:                                  # stalled: delivered together with frame 52
+            arrival = t0 + 52 / 30.0 + 0.08
+        while clock.t + period < arrival:                 # the watchdog ticks meanwhile
+            clock.t += period
+            rt.tick()
+        clock.t = max(clock.t, arrival)
+        stamp_ns = int(round(capture * 1e9))
+        before = rt.filter.counts["valid"]
+        if rt.process(JOINT_NAMES, q + 0.01 * np.sin(k / 10.0), capture, stamp_ns) is not None and \
+                rt.filter.counts["valid"] > before:
+            answered.append(rt.stamp_ns)
+        if clock.t - capture <= CFG.safety.input_timeout:
+            fresh.append(stamp_ns)
+    assert rt.filter.counts["stale"] >= 4                 # the stall did make frames stale
+    assert answered == fresh and len(fresh) >= 140
+    assert rt.stamper.bumped == 0
+
+
+def test_an_older_frame_after_a_newer_one_is_dropped_and_counted() -> None:
+    clock = Clock(1_700_000_000.0)
+    rt = Retargeter(CFG, clock, "joint_map")
+    q = np.zeros(len(JOINT_NAMES))
+    clock.t += 0.1
+    assert rt.process(JOINT_NAMES, q, clock.t - 0.02) is not None
+    newest = rt.stamp_ns
+    clock.t += 0.01
+    assert rt.process(JOINT_NAMES, q + 0.1, clock.t - 0.05) is None          # out of order: never commanded
+    assert rt.filter.counts["stale_dropped"] == 1 and rt.stamp_ns == newest
+    clock.t += 0.02
+    assert rt.process(JOINT_NAMES, q, clock.t - 0.02) is not None
+    assert rt.stamp_ns == int(round((clock.t - 0.02) * 1e9))

@@ -1,6 +1,7 @@
 """Stamps that do not lie, through the real node: inputs stamped +100 s, epoch 0, NaN and absurd angles mixed
-into a 30 Hz stream; every command on /robot_hand/joint_commands is stamped from the node clock (within
-input_timeout of it), strictly increasing, and never carries a rejected input's stamp."""
+into a 30 Hz stream; every command on /robot_hand/joint_commands is stamped within input_timeout of the node clock
+(a hold with the oldest stamp a fresh input may carry, clock - input_timeout), strictly increasing, never carries a
+rejected input's stamp, and every accepted input is answered with its own stamp."""
 
 from __future__ import annotations
 
@@ -46,6 +47,7 @@ def test_node_command_stamps_under_lying_inputs(rclpy_context) -> None:
                                                          node.get_clock().now().nanoseconds)), reliable_qos())
         wait_matched(ex, pub)
         rejected: set[int] = set()
+        accepted: set[int] = set()
         t_end = time.monotonic() + 4.0
         while time.monotonic() < t_end:
             kind = rng.choice(["ok"] * 5 + ["future", "epoch0", "nan", "absurd"])
@@ -54,13 +56,15 @@ def test_node_command_stamps_under_lying_inputs(rclpy_context) -> None:
             q = rng.uniform(0.0, 0.5, len(JOINT_NAMES))
             if kind == "nan":
                 q[4] = np.nan
-            if kind == "absurd":
-                q[int(rng.integers(len(q)))] = float(rng.choice([1e308, -1e308]))
+            if kind == "absurd":                      # in a joint the solver reads (others are ignored)
+                q[JOINT_NAMES.index(str(rng.choice(node.core.required)))] = float(rng.choice([1e308, -1e308]))
             msg = JointState()
             msg.header.stamp = ns_to_stamp(int(stamp))
             msg.name, msg.position = list(JOINT_NAMES), [float(v) for v in q]
             if kind != "ok":
                 rejected.add(int(stamp))
+            else:
+                accepted.add(int(stamp))
             pub.publish(msg)
             spin_until(ex, lambda: False, 1.0 / 30.0)
         spin_until(ex, lambda: False, 0.3)
@@ -73,4 +77,6 @@ def test_node_command_stamps_under_lying_inputs(rclpy_context) -> None:
     assert regressions == 0
     assert not rejected & set(stamps)
     tol = int(node.cfg.safety.input_timeout * 1e9)
-    assert all(abs(s - seen) <= tol for s, seen in got)
+    slack = 100_000_000                               # delivery to the tester: the clock has moved on by then
+    assert all(-tol - slack <= s - seen <= tol for s, seen in got)
+    assert accepted <= set(stamps)                    # no answer pushed off its frame by a hold

@@ -110,6 +110,41 @@ def test_ukf_obs_dims_is_exact_and_evaluates_fewer_points() -> None:
         UKF(MerweSigmaPoints(N), obs_dims=N + 1)
 
 
+def test_ukf_woodbury_with_default_measurement_functions_matches_filterpy() -> None:
+    """More measurements than sigma points, plain (unwrapped) measurements and ``obs_dims``: the Woodbury update
+    on the distinct rows (the tracker's path) gives filterpy's x and P to 1e-9 and the dense update's NIS."""
+    rng = np.random.default_rng(7)
+    lay = StateLayout(("wrist_x", "wrist_y", "wrist_z"), ())
+    A = rng.normal(size=(40, K))
+
+    def hx(s: np.ndarray) -> np.ndarray:
+        return np.tanh(np.atleast_2d(s)[:, :K] @ A.T)
+
+    R = rng.uniform(0.01, 0.05, 40)
+    fast = UKF(MerweSigmaPoints(N, 0.1, 2.0, 0.0), residual_x=lay.residual, x_mean_fn=lay.mean, obs_dims=K)
+    dense = UKF(MerweSigmaPoints(N, 0.1, 2.0, 0.0), residual_x=lay.residual, x_mean_fn=lay.mean, obs_dims=K)
+    ref = UnscentedKalmanFilter(dim_x=N, dim_z=40, dt=0.05, hx=lambda x: hx(x)[0], fx=lambda x, dt: x,
+                                points=MerweScaledSigmaPoints(N, 0.1, 2.0, 0.0, subtract=lay.residual),
+                                residual_x=lay.residual, x_mean_fn=lay.mean)
+    x0 = np.array([0.2, -0.1, 0.3, 0.1, 0.0, -0.1, 0.0, 0.05, 0.0])
+    P0 = np.diag([0.2, 0.1, 0.3, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05]) + 0.01
+    for f in (fast, dense):
+        f.reset(x0, P0)
+    ref.x, ref.P, ref.Q = x0.copy(), P0.copy(), np.zeros((N, N))
+    for _ in range(5):
+        z = hx(x0 + rng.normal(0, 0.1, N))[0] + rng.normal(0, 0.1, 40)
+        res = fast.update(z, R, hx)
+        res_dense = dense.update(z, R, hx, woodbury=False)
+        ref.predict()                                    # identity model, no noise: filterpy's sigma points
+        ref.update(z, R=np.diag(R))
+        assert res.woodbury and not res_dense.woodbury
+        np.testing.assert_allclose(fast.x, ref.x, atol=1e-9, rtol=0)
+        np.testing.assert_allclose(fast.P, ref.P, atol=1e-9, rtol=0)
+        np.testing.assert_allclose(dense.x, ref.x, atol=1e-9, rtol=0)
+        assert res.nis == pytest.approx(res_dense.nis, rel=1e-9)
+        dense.x, dense.P = fast.x.copy(), fast.P.copy()
+
+
 def test_ukf_generic_predict_matches_filterpy() -> None:
     ours, ref = make_pair(0.3, 2.0, 0.0)
     x0 = np.array([0.5, -1.0, 3.1, 0.2, 0.1, 0.5, 0.0, 0.0, 0.0])

@@ -232,3 +232,107 @@ def test_ukf_node_declares_its_parameters_and_takes_any_estimator(rclpy_context)
         ex.shutdown()
         node.destroy_node()
         player.destroy_node()
+
+
+class _Slow(_Still):
+    """_Still that takes 60 ms per frame: slower than a 30 Hz input."""
+
+    def advance(self, cloud, stamp_ns: int, dt: float, t0: float) -> Estimate | None:
+        __import__("time").sleep(0.06)
+        return super().advance(cloud, stamp_ns, dt, t0)
+
+
+def _still_node(ctx, factory=_Still, extra=()):
+    node = TrackerNode("still_tracker", estimator_factory=factory, needs_rig=False, context=ctx,
+                       parameter_overrides=[Parameter("profile", value="user1"), *extra])
+    ex = SingleThreadedExecutor(context=ctx)
+    player = __import__("rclpy").create_node("ukf_still_player", context=ctx)
+    ex.add_node(node)
+    ex.add_node(player)
+    got: dict[str, list] = {"js": [], "ok": [], "diag": []}
+    subs = [player.create_subscription(JointState, contract.JOINT_STATES_TOPIC, got["js"].append, 50),
+            player.create_subscription(Bool, TRACKING_OK_TOPIC, got["ok"].append, 50),
+            player.create_subscription(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, got["diag"].append, 50)]
+    vox = player.create_publisher(PointCloud2, contract.VOXELS_TOPIC, qos.reliable_qos(50))
+    wait_matched(ex, vox)
+    for s in subs:
+        wait_matched(ex, s)
+    return node, player, ex, vox, got
+
+
+def test_ukf_node_busy_tracks_the_newest_cloud_and_counts_the_stale(rclpy_context) -> None:
+    """Clouds faster than the estimator: it steps on the newest, drops (counts) the stale ones, never queues."""
+    node, player, ex, vox, got = _still_node(rclpy_context, _Slow)
+    try:
+        stamps = [1_000_000_000 + k * 33_333_333 for k in range(12)]
+        for s in stamps:                                  # 200 Hz, the callback taking each one
+            vox.publish(voxels_to_pointcloud2(np.full((20, 3), 0.01), 0.002, contract.WORLD_FRAME, s))
+            spin_until(ex, lambda: False, 0.005)
+        assert spin_until(ex, lambda: bool(got["js"]) and stamp_to_ns(got["js"][-1].header.stamp) == stamps[-1],
+                          timeout=10.0)
+        answered = [stamp_to_ns(j.header.stamp) for j in got["js"]]
+        assert answered == sorted(answered) and len(answered) < len(stamps)
+        assert spin_until(ex, lambda: _diag_value(got, "stale_dropped") == str(len(stamps) - len(answered)),
+                          timeout=5.0)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        player.destroy_node()
+
+
+def test_ukf_node_watchdog_follows_sim_time_from_its_first_tick(rclpy_context) -> None:
+    """Under use_sim_time the clock jumps from 0 to the bag's time at the first /clock: that is no input timeout
+    (a spurious tracking_ok = false there made the retargeter refuse a replay's first set).  Input that then stops
+    for sensor_timeout of sim time makes the tracker report tracking_ok = false once (the retargeter holds)."""
+    from rosgraph_msgs.msg import Clock
+
+    node, player, ex, vox, got = _still_node(rclpy_context, extra=[Parameter("use_sim_time", value=True),
+                                                                    Parameter("sensor_timeout", value=0.5)])
+    clock = player.create_publisher(Clock, "/clock", 10)
+    t = [1_767_225_600 * 10**9]
+
+    def advance(seconds: float) -> None:
+        for _ in range(int(round(seconds / 0.01))):
+            t[0] += 10_000_000
+            clock.publish(Clock(clock=ns_to_stamp(t[0])))
+            spin_until(ex, lambda: False, 0.005)
+
+    try:
+        wait_matched(ex, clock)
+        advance(0.3)                                             # < sensor_timeout since the first tick
+        assert not any(m.data is False for m in got["ok"])
+        vox.publish(voxels_to_pointcloud2(np.full((20, 3), 0.01), 0.002, contract.WORLD_FRAME, t[0]))
+        assert spin_until(ex, lambda: len(got["js"]) == 1 and len(got["ok"]) == 1, timeout=10.0)
+        assert [m.data for m in got["ok"]] == [True]
+        advance(0.8)                                             # the camera stopped: no more clouds
+        assert spin_until(ex, lambda: [m.data for m in got["ok"]] == [True, False], timeout=5.0)
+        assert "sensor_timeout" in next(d for d in reversed(got["diag"])).status[0].message
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        player.destroy_node()
+
+
+def test_ukf_node_clips_clouds_to_the_workspace(rclpy_context) -> None:
+    """Voxels far outside the workspace box (a stray blob, a garbage cloud) are dropped before the estimator and
+    counted; the estimate comes from the rest."""
+    got_est: list = []
+
+    class _Seen(_Still):
+        def advance(self, cloud, stamp_ns: int, dt: float, t0: float) -> Estimate | None:
+            got_est.append(cloud.centres.copy())
+            return super().advance(cloud, stamp_ns, dt, t0)
+
+    node, player, ex, vox, got = _still_node(rclpy_context, _Seen)
+    try:
+        pts = np.vstack([np.full((20, 3), 0.01), np.full((5, 3), 3.0)])
+        vox.publish(voxels_to_pointcloud2(pts, 0.002, contract.WORLD_FRAME, 7))
+        assert spin_until(ex, lambda: _diag_value(got, "points_outside_workspace") == "5", timeout=10.0)
+        assert len(got_est[-1]) == 20 and np.allclose(got_est[-1], 0.01)
+        vox.publish(voxels_to_pointcloud2(np.full((20, 3), 0.01), 0.002, contract.WORLD_FRAME, 40_000_000))
+        assert spin_until(ex, lambda: len(got["js"]) == 2, timeout=10.0)
+        assert _diag_value(got, "points_outside_workspace") == "5"
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        player.destroy_node()

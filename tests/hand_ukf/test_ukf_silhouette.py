@@ -96,6 +96,34 @@ def test_ukf_silhouette_term_small_at_truth_and_grows_with_a_moved_finger(scene)
     assert np.sum(y2 ** 2) > 10 * np.sum(y0 ** 2) + 20.0
 
 
+def test_ukf_silhouette_distance_windows_are_exact_inside(scene) -> None:
+    """Each camera's distance transform is computed on the silhouette's box plus a margin: inside it the values
+    are the whole image's, and near the truth the term's values are those of whole-image transforms (beyond the
+    window, rare, a slight overestimate)."""
+    m, _, centres, size = scene
+    tr, x = _tracker_at_truth(m, centres, size)
+    sil = tr.obs.term("silhouette")
+    assert isinstance(sil, SilhouetteTerm)
+    smaller = 0
+    for i, s in enumerate(sil.sil):
+        u0, v0, w, h = sil._roi[i]
+        smaller += int(w * h < s.size)
+        whole = cv2.distanceTransform(s ^ 1, cv2.DIST_L2, cv2.DIST_MASK_5)
+        np.testing.assert_array_equal(sil._dt_buffer[i, :h, :w], whole[v0:v0 + h, u0:u0 + w])
+    assert smaller == len(sil.sil)
+    wide = Tracker(PROFILE, TrackerConfig(observation="silhouette", silhouette_samples=128), RIG)
+    wide_sil = wide.obs.term("silhouette")
+    assert isinstance(wide_sil, SilhouetteTerm)
+    wide_sil.dt_margin = 10 ** 6                              # the whole image
+    wide.obs.prepare(VoxelCloud.from_sizes(centres, size), x)
+    near = x + np.random.default_rng(0).normal(0.0, 0.02, (16, len(x))) * (np.arange(len(x)) < tr.layout.k)
+    got, ref = tr.obs.hx(near), wide.obs.hx(near)
+    same = np.isclose(got, ref, rtol=0.0, atol=1e-9)
+    assert same.mean() > 0.999                                # all but samples projected beyond the margin
+    assert np.all(got[~same] > ref[~same])                    # there: the window's distance plus the L1 beyond
+    assert np.all(got[~same] < 1.05 * ref[~same])
+
+
 def test_ukf_silhouette_needs_a_rig_and_validates() -> None:
     with pytest.raises(ConfigError, match="observation"):
         Tracker(PROFILE, TrackerConfig(observation="silhouette"))

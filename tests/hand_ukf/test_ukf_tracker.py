@@ -64,7 +64,8 @@ def test_ukf_initializes_automatically(clip) -> None:
     assert isinstance(tr, Estimator) and isinstance(tr, AdmittingEstimator)
     est = tr.step(0, _cloud(clouds[0]))
     assert est is not None and tr.initialized and tr.last is est
-    assert "n = 66" in tr.describe() and set(tr.diagnostics()) == {"covariance_repairs"}
+    assert "n = 66" in tr.describe() and set(tr.diagnostics()) == {"covariance_repairs",
+                                                                                "implausible_clouds"}
     assert np.linalg.norm(est.wrist[:3] - m.wrist[0, :3]) < 0.015
     assert np.rad2deg(rotation_angle_between(rpy_to_matrix(est.wrist[3:]), rpy_to_matrix(m.wrist[0, 3:]))) < 10
 
@@ -161,3 +162,44 @@ def test_ukf_divergence_reinitializes(clip) -> None:
     assert statuses.count("reinitialized_divergence") == 2 and statuses[:2] == ["ok", "ok"]
     tr.reset()
     assert not tr.initialized and len(tr._nis) == 0
+
+
+def test_implausible_clouds_only_predict_and_a_lost_wrist_reinitializes(clip) -> None:
+    """A one-voxel cloud or a box-filling one is not a hand: prediction only, never an update from it; an estimate
+    whose wrist left the workspace is not published as tracking."""
+    _, clouds = clip
+    tr = Tracker(PROFILE, TrackerConfig(), RIG)
+    t = 0
+    assert tr.step(t, _cloud(clouds[0])) is not None
+    x0 = tr.ukf.x.copy()
+    t += 33_333_333
+    one = VoxelCloud(np.array([[0.05, -0.02, 0.01]]), 0.002)
+    est = tr.step(t, one)
+    assert est is not None and not est.ok and est.status.startswith("predict_only_implausible_cloud")
+    g = np.linspace(-0.12, 0.12, 40)
+    box = VoxelCloud(np.stack(np.meshgrid(g, g, g), -1).reshape(-1, 3), 0.006)
+    t += 33_333_333
+    est = tr.step(t, box)
+    assert est is not None and not est.ok and "litres" in est.status
+    assert tr.implausible_clouds == 2 and tr.diagnostics()["implausible_clouds"] == "2"
+    assert np.linalg.norm(tr.ukf.x[:3] - x0[:3]) < 0.01          # predicted, not pulled by either cloud
+    tr.ukf.x[:3] += [2.0, 0.0, 0.0]                               # a diverged wrist, 2 m away
+    t += 33_333_333
+    est = tr.step(t, _cloud(clouds[1]))
+    assert tr.counters.reset_reasons.get("left_workspace") == 1
+    assert est is None or (not est.ok and tr.in_workspace(est.wrist))
+
+
+def test_a_step_that_raises_leaves_the_filter_untouched(clip, monkeypatch) -> None:
+    _, clouds = clip
+    tr = Tracker(PROFILE, TrackerConfig(), RIG)
+    tr.step(0, _cloud(clouds[0]))
+    x, P, stamp = tr.ukf.x.copy(), tr.ukf.P.copy(), tr.last_stamp
+
+    def boom(*_a: object, **_k: object) -> None:
+        raise RuntimeError("observation failed half-way")
+
+    monkeypatch.setattr(tr.ukf, "update", boom)
+    with pytest.raises(RuntimeError):
+        tr.step(33_333_333, _cloud(clouds[1]))
+    assert np.array_equal(tr.ukf.x, x) and np.array_equal(tr.ukf.P, P) and tr.last_stamp == stamp

@@ -3,6 +3,11 @@
 The bag's ``/hand/voxels`` are used when present; otherwise its camera images are carved by
 :class:`hand_carver.offline.BagCarver` (the carver node's synchronizer and core), so offline and live calibration
 see identical voxels.  Capture sets are thinned to ``--rate`` sets per second of stamp time.
+
+Before the calibration starts the profile's target (``--out-dir``/``--name``.yaml and its surface file) is checked
+(:func:`hand_msgs_py.outputs.check_output`: writable, not there unless ``--force``, and ``--force`` replaces only a
+profile of this project) and the bag's input is pre-flighted (:func:`check_calibration_input`), so a bad target or
+a bag without usable voxels or camera input fails in seconds, with exit status 2, writing nothing.
 """
 
 from __future__ import annotations
@@ -20,11 +25,13 @@ from tqdm import tqdm
 from hand_carver.config import CarverConfig
 from hand_carver.errors import CarverError
 from hand_carver.offline import BagCarver, bag_cameras
+from hand_carver.preflight import check_camera_input
 from hand_msgs_py.bagio import BagReader
-from hand_msgs_py.contract import VOXELS_TOPIC
+from hand_msgs_py.contract import POINTCLOUD_MSGTYPE, VOXELS_TOPIC
 from hand_msgs_py.convert import pointcloud2_to_voxels, stamp_to_ns
 from hand_msgs_py.errors import BagError, HandMsgsError
-from hand_msgs_py.profile import check_name, resolve_profile_path, save_profile
+from hand_msgs_py.outputs import check_output
+from hand_msgs_py.profile import check_name, load_profile, load_surface, resolve_profile_path, save_profile
 from hand_msgs_py.voxels import VoxelCloud
 
 from .calibrate import CalibrationResult, calibrate_clouds
@@ -93,6 +100,73 @@ def _carve_bag(bag: Path, rate_hz: float, params: dict[str, Any], progress: bool
             {"input": "carved camera images", "carve_drops": drops, "carve_s": time.perf_counter() - t0})
 
 
+#: How many of a bag's first voxel clouds the pre-flight check reads.
+PREFLIGHT_CLOUDS = 5
+
+
+def check_calibration_input(bag: str | Path, carver_params: dict[str, Any] | None = None) -> str:
+    """Pre-flight check of a calibration bag (seconds): its first ``/hand/voxels`` clouds must be voxel clouds of
+    one sane leaf size, or, without that topic, its camera input must pass the carver's check
+    (:func:`hand_carver.preflight.check_camera_input`).  Returns which input will be used; BagInputError says why
+    the bag cannot be calibrated from, BagError that it is corrupt."""
+    bag = Path(bag)
+    with BagReader(bag) as reader:
+        topics, counts = reader.topics, reader.message_counts
+        if VOXELS_TOPIC in topics:
+            if topics[VOXELS_TOPIC] != POINTCLOUD_MSGTYPE:
+                raise BagInputError(f"{bag}: {VOXELS_TOPIC} is {topics[VOXELS_TOPIC]}, expected {POINTCLOUD_MSGTYPE}")
+            if counts.get(VOXELS_TOPIC, 0) == 0:
+                raise BagInputError(f"{bag}: {VOXELS_TOPIC} has no messages")
+            for k, (_, _, _, msg) in enumerate(reader.messages([VOXELS_TOPIC])):
+                if k >= PREFLIGHT_CLOUDS:
+                    break
+                try:
+                    VoxelCloud.from_sizes(*pointcloud2_to_voxels(msg))
+                except HandMsgsError as exc:
+                    st = stamp_to_ns(msg.header.stamp)
+                    raise BagInputError(f"{bag}: {VOXELS_TOPIC} at {st} ns is not a usable voxel cloud: {exc}"
+                                        ) from None
+            return VOXELS_TOPIC
+    config = None
+    if carver_params:
+        p = dict(carver_params)
+        p.setdefault("num_cameras", bag_cameras(bag, str(p.get("namespace", CarverConfig().namespace))))
+        config = CarverConfig.from_flat(p)
+    try:
+        check_camera_input(bag, config)
+    except CarverError as exc:
+        raise BagInputError(f"{bag} has no {VOXELS_TOPIC} and its camera images cannot be carved: {exc}") from None
+    return "carved camera images"
+
+
+def _profile_problem(path: Path) -> str | None:
+    """None when ``path`` is a profile YAML this project can load (safe to replace), else why not."""
+    try:
+        load_profile(path, load_surface_file=False)
+    except (HandMsgsError, OSError, UnicodeDecodeError) as exc:
+        return f"it is not a hand profile ({str(exc).splitlines()[0][:200]})"
+    return None
+
+
+def _surface_problem(path: Path) -> str | None:
+    """None when ``path`` is a profile surface file this project can load, else why not."""
+    try:
+        load_surface(path)
+    except (HandMsgsError, OSError, ValueError, EOFError) as exc:
+        text = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+        return f"it is not a profile surface file ({text})"
+    return None
+
+
+def check_profile_target(out_dir: str | Path, name: str, force: bool = False) -> Path:
+    """The profile path ``out_dir/name.yaml`` after checking it and its surface file may be written (see the module
+    docstring); OutputPathError or ProfileNameError say why not."""
+    target = resolve_profile_path(out_dir, name)
+    check_output(target, force, "--force", _profile_problem)
+    check_output(target.with_name(f"{name}_surface.npz"), force, "--force", _surface_problem)
+    return target
+
+
 def calibrate_bag(bag: str | Path, name: str, config: CalibConfig | None = None, rate_hz: float = 15.0,
                   carver_params: dict[str, Any] | None = None, progress: bool = True) -> tuple[CalibrationResult,
                                                                                             dict[str, Any]]:
@@ -133,9 +207,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point: prints a summary and a JSON line; exit code 0 on success, 2 on bad input."""
     args = build_parser().parse_args(argv)
     try:
-        target = resolve_profile_path(args.out_dir, args.name)
-        if target.exists() and not args.force:
-            raise BagInputError(f"{target} already exists; pass --force to replace it")
+        target = check_profile_target(args.out_dir, args.name, args.force)
+        check_calibration_input(args.calib_bag)
         t0 = time.perf_counter()
         res, info = calibrate_bag(args.calib_bag, args.name, rate_hz=args.rate, progress=not args.quiet)
         path = save_profile(res.profile, target, overwrite=args.force)

@@ -10,12 +10,14 @@
 * ``/hand/user_model``: the profile as YAML in a std_msgs/String, transient-local (late joiners get it).
 
 A bad cloud (not a voxel cloud of one leaf size, empty, non-finite, outside the workspace) is dropped, counted and
-reported in diagnostics; a failed finish
-answers ``success=False`` with the reason and writes nothing.  The node keeps running either way.
+reported in diagnostics; a failed finish answers ``success=False`` with the reason and writes nothing.  Every
+callback is :func:`~hand_msgs_py.rosnode.guarded`: an unexpected exception is logged, counted
+(``callback_errors``) and leaves the session as it was before that cloud.  The node keeps running either way.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from typing import Any
 
@@ -31,7 +33,7 @@ from hand_msgs_py.errors import HandMsgsError
 from hand_msgs_py.params import build
 from hand_msgs_py.profile import check_name, profile_to_yaml, resolve_profile_path, save_profile
 from hand_msgs_py.qos import latched_qos, reliable_qos
-from hand_msgs_py.rosnode import declare_specs, main_of
+from hand_msgs_py.rosnode import callback_error_values, declare_specs, guarded, main_of
 from hand_msgs_py.voxels import SIZE_RTOL, VoxelCloud
 
 from .calibrate import calibrate_clouds
@@ -62,14 +64,17 @@ class CalibratorNode(Node):
         self.dropped = 0
         self.last_error = ""
         self.last_profile = ""
+        self.errors: dict[str, int] = {}
+        """Exceptions caught by the callback guards (``callback_errors`` in the diagnostics)."""
         cfg = self.node_config
         self.model_pub = self.create_publisher(String, cfg.user_model_topic, latched_qos())
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, reliable_qos())
-        self.sub = self.create_subscription(PointCloud2, cfg.voxels_topic, self._on_cloud, reliable_qos(50))
-        self.create_service(Trigger, "~/start", self._on_start)
-        self.create_service(Trigger, "~/finish", self._on_finish)
-        self.create_service(Trigger, "~/cancel", self._on_cancel)
-        self.create_timer(cfg.diagnostics_period_s, self.publish_diagnostics)
+        self.sub = self.create_subscription(PointCloud2, cfg.voxels_topic,
+                                            guarded(self, "voxels", self._on_cloud, self.errors), reliable_qos(50))
+        for srv, cb in (("start", self._on_start), ("finish", self._on_finish), ("cancel", self._on_cancel)):
+            self.create_service(Trigger, f"~/{srv}", guarded(self, srv, cb, self.errors, fallback=_failed_response))
+        self.create_timer(cfg.diagnostics_period_s, guarded(self, "diagnostics", self.publish_diagnostics,
+                                                            self.errors))
         self.get_logger().info(f"calibrator ready: {cfg.voxels_topic} -> {cfg.user_model_topic}, profiles in "
                                f"{cfg.profile_dir}")
 
@@ -162,9 +167,9 @@ class CalibratorNode(Node):
             self.last_error = str(exc)
             self.get_logger().warning(f"dropped a cloud: {exc}", throttle_duration_sec=5.0)
             return
-        if self.tracker is None:
-            self.tracker = PhaseTracker(cloud.leaf_size, self.config)
-        self.tracker.add(cloud.centres)
+        tracker = _staged(self.tracker) if self.tracker is not None else PhaseTracker(cloud.leaf_size, self.config)
+        tracker.add(cloud.centres)                           # on a copy: a failure leaves the session untouched
+        self.tracker = tracker
         self.clouds.append(cloud)
         self.stamps.append(st)
 
@@ -177,6 +182,7 @@ class CalibratorNode(Node):
             out.update({"phase": "idle" if self.state != "recording" else "waiting for clouds",
                         "missing": "open hold, index bend, middle bend, ring bend, pinky bend"
                         if self.state == "recording" else "nothing"})
+        out.update(callback_error_values(self.errors))
         if self.last_error:
             out["last_error"] = self.last_error
         if self.last_profile:
@@ -195,6 +201,22 @@ class CalibratorNode(Node):
         status.values = [KeyValue(key=k, value=v) for k, v in st.items()]
         msg.status = [status]
         self.diag_pub.publish(msg)
+
+
+def _staged(tracker: PhaseTracker) -> PhaseTracker:
+    """A copy of the phase tracker to update: its lists are copied (an update appends to them), the frames in them
+    are shared (an update never changes one)."""
+    work = copy.copy(tracker)
+    for name, value in vars(tracker).items():
+        if isinstance(value, (list, dict, set)):
+            setattr(work, name, copy.copy(value))
+    return work
+
+
+def _failed_response(_req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+    """The answer of a service whose callback raised (the guard logged and counted the exception)."""
+    resp.success, resp.message = False, "internal error; see the node's log (callback_errors in /diagnostics)"
+    return resp
 
 
 main = main_of(CalibratorNode, "calibrator", fatal=(CalibError,))

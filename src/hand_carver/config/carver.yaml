@@ -16,6 +16,10 @@
     image_qos: sensor
     # Subscription depth of the image and camera_info topics. [1, 1000]
     image_queue_depth: 50
+    # ``raw``: sensor_msgs/Image on ``{namespace}/cam{i}/image_raw``; ``compressed``: sensor_msgs/CompressedImage
+    # (lossless PNG or run-length mono8, hand_carver.transport) on ``{namespace}/cam{i}/image_raw/compressed``. One
+    # of: raw, compressed.
+    image_transport: raw
     # ``exact``: frames join a set with exactly their stamp; ``approximate``: within ``slop`` of each other. One of:
     # exact, approximate.
     sync.mode: exact

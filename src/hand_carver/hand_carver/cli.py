@@ -5,6 +5,11 @@ clock, so a run is deterministic) and the clouds are written as ``/hand/voxels``
 frame that completed the set, header stamp = the set's stamp).  Every other topic is passed through byte for byte;
 the image topics are left out unless ``--keep-images``.  The output bag is written atomically (temp directory +
 rename).
+
+Before anything is read the output is checked (:func:`hand_msgs_py.outputs.check_output`: writable, not there
+unless ``--force``, and ``--force`` replaces only a bag of this project) and the input bag's camera input is
+pre-flighted (:func:`hand_carver.preflight.check_camera_input`); a bag of which no set can be carved writes nothing.
+Exit status 0 when at least one set was carved, 2 otherwise (bad input, bad output path, nothing carved).
 """
 
 from __future__ import annotations
@@ -18,13 +23,15 @@ from typing import Any
 
 import yaml
 
-from hand_msgs_py.bagio import BagWriter
+from hand_msgs_py.bagio import BagWriter, project_bag_problem
 from hand_msgs_py.convert import ns_to_stamp, voxels_to_pointcloud2
 from hand_msgs_py.errors import BagError, HandMsgsError
+from hand_msgs_py.outputs import check_output
 
 from .config import CarverConfig, flatten_params
 from .errors import BagCarveError, CarverError
 from .offline import BagCarver, CarvedFrame, bag_cameras
+from .preflight import check_camera_input
 
 
 def _parse_value(text: str) -> Any:
@@ -35,15 +42,19 @@ def _parse_value(text: str) -> Any:
 def carve_bag(in_bag: str | Path, out_bag: str | Path, params: dict[str, Any] | None = None, overwrite: bool = False,
               keep_images: bool = False, progress: bool = True) -> dict[str, Any]:
     """Carve ``in_bag`` into ``out_bag`` (flat carver ``params``; ``num_cameras`` defaults to the bag's); returns a
-    summary (sets carved, drops by reason, voxel counts, the first warnings)."""
+    summary (sets carved, drops by reason, voxel counts, the first warnings).
+
+    The output path and the input's camera input are checked first; BagCarveError when no set could be carved
+    (then nothing is written)."""
     p = dict(params or {})
     in_bag, out_bag = Path(in_bag), Path(out_bag)
-    if out_bag.exists() and not overwrite:
-        raise BagCarveError(f"{out_bag} already exists; pass --force to replace it")
+    check_output(out_bag, overwrite, "--force", project_bag_problem)
     if "num_cameras" not in p:
         p["num_cameras"] = bag_cameras(in_bag, str(p.get("namespace", CarverConfig().namespace)))
     cfg = CarverConfig.from_flat(p)
-    summary: dict[str, Any] = {"sets_carved": 0, "voxels_min": None, "voxels_max": 0}
+    report = check_camera_input(in_bag, cfg)
+    summary: dict[str, Any] = {"sets_carved": 0, "voxels_min": None, "voxels_max": 0,
+                               "preflight_warnings": report.warnings}
     image_topics = {f"{cfg.namespace}/cam{i}/image_raw" for i in range(cfg.num_cameras)}
     with BagWriter(out_bag, overwrite=overwrite) as writer:
         def copy(topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
@@ -58,6 +69,11 @@ def carve_bag(in_bag: str | Path, out_bag: str | Path, params: dict[str, Any] | 
             summary["sets_carved"] += 1
             summary["voxels_min"] = v if summary["voxels_min"] is None else min(summary["voxels_min"], v)
             summary["voxels_max"] = max(summary["voxels_max"], v)
+        if not summary["sets_carved"]:
+            drops = ", ".join(f"{k} {v}" for k, v in sorted({**carver.drops, **carver.sync_drops}.items()))
+            first = f"; first: {carver.warnings[0]}" if carver.warnings else ""
+            raise BagCarveError(f"no set of {in_bag} could be carved ({carver.core.frames_in} frames; dropped: "
+                                f"{drops or 'none'}){first}; {out_bag} not written")
     summary.update(frames_in=carver.core.frames_in, dropped=carver.drops, sync=carver.sync_drops,
                    warnings=carver.warnings)
     return summary
@@ -111,7 +127,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CarverError, BagError, HandMsgsError, OSError, yaml.YAMLError) as exc:
         print(f"hand-carve: error: {exc}", file=sys.stderr)
         return 2
-    for w in summary.pop("warnings"):
+    for w in summary.pop("preflight_warnings") + summary.pop("warnings"):
         print(f"warning: {w}", file=sys.stderr)
     print(f"carved {summary['sets_carved']} sets from {summary['frames_in']} frames into {args.output}")
     print(json.dumps(summary, sort_keys=True))

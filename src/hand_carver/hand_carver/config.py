@@ -27,6 +27,7 @@ from .sync import SyncConfig
 
 NODE_NAME = "carver"
 IMAGE_QOS = ("sensor", "reliable")
+IMAGE_TRANSPORTS = ("raw", "compressed")
 
 #: Parameter names that are not the dataclass path: the carving section is flat, the box is ``workspace.*``.
 _RENAMED = {"carve.workspace_centre": "workspace.centre", "carve.workspace_size": "workspace.size",
@@ -55,6 +56,9 @@ class CarverConfig:
     (lock-step replay)."""
     image_queue_depth: int = 50
     """Subscription depth of the image and camera_info topics. [1, 1000]"""
+    image_transport: str = field(default="raw", metadata={"choices": IMAGE_TRANSPORTS})
+    """``raw``: sensor_msgs/Image on ``{namespace}/cam{i}/image_raw``; ``compressed``: sensor_msgs/CompressedImage
+    (lossless PNG or run-length mono8, hand_carver.transport) on ``{namespace}/cam{i}/image_raw/compressed``."""
     sync: SyncConfig = field(default_factory=SyncConfig)
     carve: CarveConfig = field(default_factory=CarveConfig)
     silhouette: SilhouetteConfig = field(default_factory=SilhouetteConfig)

@@ -29,10 +29,12 @@ from .config import CarverConfig
 from .errors import CarveInputError, FrameError, SilhouetteError
 from .octree import Carver, CarveResult, surface_mask
 from .silhouette import SilhouetteExtractor
+from .transport import decode_frame
 
 #: Why a capture set (or one frame) was dropped; the keys of the ``dropped.*`` diagnostics.
 DROP_REASONS = (
-    "no_camera_info", "bad_camera_info", "no_pose", "bad_pose", "bad_encoding", "bad_step", "size_mismatch",
+    "no_camera_info", "bad_camera_info", "no_pose", "bad_pose", "bad_encoding", "bad_step", "bad_compressed",
+    "size_mismatch",
     "background_learning", "bad_silhouette", "empty_silhouette", "full_silhouette", "carve_error",
 )
 
@@ -52,8 +54,26 @@ class SetResult:
         return self.carve.cloud
 
 
+def frame_encoding(msg: Any) -> str:
+    """The pixel encoding of a frame: a sensor_msgs/Image's ``encoding``; a CompressedImage carries mono8."""
+    return "mono8" if is_compressed(msg) else str(msg.encoding)
+
+
+def is_compressed(msg: Any) -> bool:
+    """Whether a frame is a sensor_msgs/CompressedImage (it has ``format`` and no ``encoding``)."""
+    return hasattr(msg, "format") and not hasattr(msg, "encoding")
+
+
 def decode_image(msg: Any, intr: Intrinsics | None, cam: int) -> NDArray:
-    """Validate and decode one sensor_msgs/Image against its camera's intrinsics; FrameError says what is wrong."""
+    """Validate and decode one sensor_msgs/Image or CompressedImage (:mod:`hand_carver.transport`) against its
+    camera's intrinsics; FrameError says what is wrong."""
+    img: NDArray
+    if is_compressed(msg):
+        img = decode_frame(msg, cam)
+        if intr is not None and (img.shape[1], img.shape[0]) != (intr.width, intr.height):
+            raise FrameError("size_mismatch", f"cam{cam}: compressed image is {img.shape[1]}x{img.shape[0]} but "
+                                              f"its CameraInfo says {intr.width}x{intr.height}")
+        return img
     enc = str(msg.encoding)
     if enc not in IMAGE_ENCODINGS:
         raise FrameError("bad_encoding", f"cam{cam}: unsupported image encoding {enc!r}; "
@@ -112,6 +132,11 @@ class CarverCore:
             return self.assembler.cameras()
 
     # ----------------------------------------------------------------------------------------------- processing
+
+    @property
+    def held(self) -> int:
+        """Sets held back until calibration is complete."""
+        return len(self._deferred)
 
     def submit(self, stamp_ns: int, images: Sequence[Any], now: float) -> list[tuple[int, SetResult | FrameError]]:
         """Process a set, or hold it while calibration has not arrived yet (camera_info and images race on
@@ -176,7 +201,7 @@ class CarverCore:
         learning = False
         for i, (img, msg) in enumerate(zip(decoded, images)):
             try:
-                s = self.extractors[i].extract(img, str(msg.encoding))
+                s = self.extractors[i].extract(img, frame_encoding(msg))
             except SilhouetteError as exc:
                 raise FrameError("bad_silhouette", str(exc)) from exc
             if s is None:

@@ -41,6 +41,7 @@ from hand_msgs_py.contract import WORKSPACE_CENTRE, WORKSPACE_SIZE
 from hand_msgs_py.voxels import VoxelCloud
 
 from .errors import CarveInputError, ConfigError, check_config
+from .kernels import leaf_votes, warm_up
 
 OUT_OF_VIEW_RULES = ("carve", "ignore")
 _CORNERS_I = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=np.int64)
@@ -278,11 +279,16 @@ def leaf_centres_local(idx_t: NDArray[np.integer], leaf: float) -> NDArray[np.fl
 class Carver:
     """Octree carver for one configuration; caches per-rig precomputation between calls."""
 
-    def __init__(self, config: CarveConfig | None = None, leaf_jump: int = 2) -> None:
-        """``leaf_jump``: the last octant level tested sits this many levels above the leaves (a speed knob)."""
+    def __init__(self, config: CarveConfig | None = None, leaf_jump: int = 2, compiled: bool = True) -> None:
+        """``leaf_jump``: the last octant level tested sits this many levels above the leaves (a speed knob);
+        ``compiled``: the leaf level of the undistorted cameras in :func:`hand_carver.kernels.leaf_votes` (the
+        same float32 operations as the numpy path, which distorted cameras and ``compiled=False`` take)."""
         self.config = config or CarveConfig()
         self._views: _ViewSet | None = None
         self.leaf_jump = max(1, int(leaf_jump))
+        self.compiled = bool(compiled)
+        if self.compiled:
+            warm_up()
         grid = np.asarray(self.config.grid_shape)
         self._full_grid = bool(np.all(grid == (1 << self.config.levels)))
 
@@ -359,7 +365,13 @@ class Carver:
         views = np.repeat(base_v.astype(np.int16)[:, None], len(offs), axis=1)
         n_tested += blocks.shape[0] * len(offs)
         n_pairs = 0
+        fast = [c for c in range(n_cam) if self.compiled and not vs.distorted[c]]
+        if fast and len(blocks):
+            n_pairs += self._compiled_votes(fast, blocks, offs_local, leaf, unc, sure_seen, sil_flat, carve_rule,
+                                            misses, views)
         for c in range(n_cam):
+            if c in fast:
+                continue
             for sure in (True, False):
                 sel = np.flatnonzero(unc[:, c] & (sure_seen[:, c] if sure else ~sure_seen[:, c]))
                 if sel.size == 0:
@@ -390,6 +402,22 @@ class Carver:
             "voxels": float(len(indices)),
         }
         return CarveResult(centres, leaf, indices, stats)
+
+    def _compiled_votes(self, fast: list[int], blocks: NDArray[np.int32], offs_local: NDArray[np.float32],
+                        leaf: float, unc: NDArray[np.bool_], sure_seen: NDArray[np.bool_], sil_flat: NDArray[np.bool_],
+                        carve_rule: bool, misses: NDArray[np.int16], views: NDArray[np.int16]) -> int:
+        """The leaf votes of the undistorted cameras ``fast`` into ``misses`` / ``views`` (see :mod:`.kernels`)."""
+        vs = self._views
+        assert vs is not None
+        xb = blocks.astype(np.float32) * np.float32(leaf)
+        pb = np.ascontiguousarray(np.stack([xb @ vs.coef[c].T + vs.coef_t[c] for c in fast]), dtype=np.float32)
+        po = np.ascontiguousarray(np.stack([offs_local @ vs.coef[c].T for c in fast]), dtype=np.float32)
+        sel = np.asarray(fast, dtype=np.intp)
+        half = np.float32(0.5)
+        return int(leaf_votes(pb, po, np.ascontiguousarray(unc), np.ascontiguousarray(sure_seen), sel,
+                              vs.cx[sel] + half, vs.cy[sel] + half, vs.w[sel], vs.h[sel], vs.wh[sel, 0],
+                              vs.wh[sel, 1], sil_flat, vs.hmax, vs.wmax, np.float32(self.config.near), carve_rule,
+                              misses, views))
 
     def _classify_octants(self, idx: NDArray[np.int64], level: int, vs: _ViewSet, sat_flat: NDArray[np.int32],
                           carve_rule: bool) -> tuple[NDArray, NDArray, NDArray, NDArray]:

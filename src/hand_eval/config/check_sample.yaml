@@ -8,7 +8,8 @@ joint_mae_deg_max: {max: 20.0}
 wrist_trans_err_mm_mean: {max: 10.0}
 silhouette_and_mean: {min: 0.85}
 silhouette_xor_mean: {max: 0.12}
-# The first set may go unanswered by the retargeter (no command until the tracker's first confident estimate).
-frames_dropped: {max: 1}
-lockstep_timeouts: {max: 1}
+# Every set is answered: the first one too (the retargeter judges a frame with its own tracking_ok, and the
+# tracker's input watchdog does not take a replay's first /clock for a lost input).
+frames_dropped: {max: 0}
+lockstep_timeouts: {max: 0}
 latency_ms_median: {max: 500.0}

@@ -9,7 +9,11 @@ arrived, or after ``--lockstep-timeout``) or at ``--rate``, stop everything, the
 bag's ground truth.  Writes ``OUTDIR/<bag>/{report.html, report.md, metrics.json, replay/}`` (one bag: directly
 into OUTDIR) and prints a summary table.  ``--check`` exits 6 naming every missed threshold.
 
-Exit codes: 0 ok, 2 bad options, 3 a graph process died, 4 corrupt bag, 5 cannot score, 6 check failed.
+Exit codes: 0 ok, 2 bad options, bad input or bad output directory, 3 a graph process died, 4 corrupt bag,
+5 cannot score (no ground truth, or the graph answered nothing: a lock-step replay gives up after ``--give-up``
+seconds without an answer), 6 check failed.  Before any process starts, every bag and the output directory are
+checked (:mod:`hand_eval.preflight`): a bag whose camera input the carver cannot use, or an ``-o`` that is not
+writable or holds files that are not hand-eval's own, fails in seconds and nothing is written.
 The replay itself (graph start, waiting for the subscriptions, the bag's rig as the tracker's ``rig_file``, play,
 drain, stop) is :class:`hand_eval.session.ReplaySession`, shared with the lab's graph benchmark.
 """
@@ -21,8 +25,9 @@ import math
 import shlex
 import subprocess
 import sys
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +61,8 @@ from .metrics import (
     stage_latencies,
     wrist_errors,
 )
-from .player import PlayerConfig
+from .player import Frame, PlayerConfig
+from .preflight import check_calibration_bag, check_input_bag, check_output_dir
 from .report import (
     SUMMARY_COLUMNS,
     md_table,
@@ -243,6 +249,41 @@ def silhouettes(inp: InputData, out: OutputData, je: Any, profile: HandProfile, 
 
 # --------------------------------------------------------------------------------------------------- replay
 
+class SilenceWatch:
+    """Gives up a lock-step replay that the graph does not answer, from the times the player releases sets.
+
+    The lock-step gate releases set ``k`` once one of the ``window`` sets before it is answered, or once the oldest
+    of them timed out (``lockstep_timeout``, or the warm-up before the first answer).  A release clearly sooner
+    than ``timeout_s`` (by 10 %, at least 50 ms: the hook sees a set after it was published) after set
+    ``k - window`` went out therefore proves an answer; when ``give_up_s`` pass without such proof,
+    :attr:`gave_up` is set and so is ``stop`` (the player then stops sending).
+    """
+
+    def __init__(self, give_up_s: float, timeout_s: float, window: int, stop: threading.Event,
+                 now: Callable[[], float] = time.monotonic) -> None:
+        self.give_up_s = give_up_s
+        self.proof_s = timeout_s - max(0.05, 0.1 * timeout_s)
+        self.window = max(1, int(window))
+        self.stop = stop
+        self.now = now
+        self.sent: list[float] = []
+        self.answered_at: float | None = None
+        self.gave_up = False
+
+    def __call__(self, frame: Frame) -> None:
+        """The player's progress hook: note each set as it goes out."""
+        if not frame.is_set:
+            return
+        t = self.now()
+        self.sent.append(t)
+        k = len(self.sent) - 1
+        if self.answered_at is None or (k >= self.window and t - self.sent[k - self.window] < self.proof_s):
+            self.answered_at = t
+        if t - self.answered_at >= self.give_up_s and not self.gave_up:
+            self.gave_up = True
+            self.stop.set()
+
+
 def _recorder_spec(rec_dir: Path, bag: Path, n_cams: int) -> NodeSpec:
     topics = [t for i in range(n_cams) for t in (C.image_topic(i), C.camera_info_topic(i), C.camera_pose_topic(i))]
     topics += list(OUTPUT_TOPICS)
@@ -274,14 +315,27 @@ def replay(bag: Path, outdir: Path, args: argparse.Namespace,
                        lockstep_warmup_s=args.lockstep_warmup, start_offset_s=args.start_offset,
                        duration_s=args.duration, lockstep_window=args.lockstep_window)
     bar = _progress(inp.set_stamps, bag.name, args.no_progress)
+    stop = threading.Event()
+    give_up = max(args.give_up, args.lockstep_warmup + args.lockstep_timeout)
+    watch = SilenceWatch(give_up, args.lockstep_timeout, args.lockstep_window, stop)
+
+    def progress(frame: Frame) -> None:
+        if frame.is_set:
+            bar.update(1)
+            if not args.realtime:
+                watch(frame)
+
     with open(outdir / "graph.log", "w", encoding="utf-8") as graph_log:
         session = ReplaySession(bag, specs, cfg, graph_log, where=lambda: f"see {outdir / 'graph.log'}",
                                 startup_timeout=args.startup_timeout, shutdown_timeout=args.shutdown_timeout,
-                                drain_s=args.drain_s, progress=lambda f: bar.update(1) if f.is_set else None)
+                                drain_s=args.drain_s, progress=progress)
         try:
-            res = session.run()
+            res = session.run(stop)
         finally:
             bar.close()
+    if watch.gave_up:
+        raise MetricsError(f"the graph answered none of the {len(watch.sent)} sets sent in the last "
+                           f"{give_up:.0f} s of {bag}; gave up (--give-up); see {outdir / 'graph.log'}")
     if res.exit_codes.get("recorder", 0) != 0:
         raise NodeDiedError(f"the recorder exited with {_exit(res.exit_codes['recorder'])}; "
                             f"see {outdir / 'graph.log'}")
@@ -405,6 +459,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lockstep-timeout", type=float, default=2.0, help="seconds before a set counts as dropped")
     p.add_argument("--lockstep-warmup", type=float, default=15.0,
                    help="seconds the sets sent before the graph's first answer may take (tracker initialization)")
+    p.add_argument("--give-up", type=float, default=60.0, metavar="S",
+                   help="lock-step: stop a replay after S seconds in which the graph answered no set, exit 5 "
+                        "(at least --lockstep-warmup + --lockstep-timeout; default 60)")
     p.add_argument("--lockstep-window", type=int, default=1,
                    help="sets in flight unanswered (default 1: strict lock-step; more pipelines the graph)")
     p.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds of each bag")
@@ -434,9 +491,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.rate <= 0:
             raise PlayerError(f"--rate must be > 0, got {args.rate}")
         thresholds = load_thresholds(args.check) if args.check else None
+        if args.give_up <= 0:
+            raise PlayerError(f"--give-up must be > 0 s, got {args.give_up}")
+        carver = "carver" in [n.strip() for n in args.nodes.split(",")]
         for b in args.bags:
             if not b.exists():
                 raise PlayerError(f"bag {b} does not exist")
+            check_input_bag(b, carver)
+        if args.calibrate is not None:
+            check_calibration_bag(args.calibrate)
+        check_output_dir(args.outdir, args.bags, args.calibrate is not None)
         args.outdir.mkdir(parents=True, exist_ok=True)
         profile_arg = args.profile
         calib = None

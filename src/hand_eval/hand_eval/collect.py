@@ -160,7 +160,8 @@ class OutputData:
 
 
 def read_output(path: str | Path) -> OutputData:
-    """Estimates, receive times and diagnostics from the recording."""
+    """Estimates, receive times and diagnostics from the recording (empty arrays when the graph published
+    nothing)."""
     reader = _open(path)
     try:
         topics = reader.topics
@@ -192,7 +193,8 @@ def read_output(path: str | Path) -> OutputData:
                                       **{kv.key: kv.value for kv in st.values}}))
             elif topic == C.USER_MODEL_TOPIC:
                 model = msg.data
-        return OutputData(np.asarray(js_s, np.int64), names, np.asarray(js_q, float).reshape(-1, len(names)),
+        q = np.asarray(js_q, float).reshape(-1, len(names)) if names else np.zeros((len(js_s), 0))
+        return OutputData(np.asarray(js_s, np.int64), names, q,
                           np.asarray(w_s, np.int64), np.asarray(w_T, float).reshape(-1, 4, 4), recv, counts, diags,
                           model)
     finally:

@@ -12,10 +12,21 @@ Timing modes:
   ``lockstep_window`` > 1 allows that many unanswered sets in flight (pipelining across the graph's processes).
 
 ``/clock`` carries the log time of the message being published (and, with a rate, ticks at ``clock_hz`` while
-waiting), so nodes with ``use_sim_time`` follow the bag.  Looping replays the bag again with its own stamps (the
-clock jumps back, as with ``ros2 bag play --loop``).  A start offset skips the first seconds, but the last message
-of each latched topic before the offset is still published, so late joiners get camera info and static transforms.
-A duration stops each pass that many bag seconds after its first played message.
+waiting), so nodes with ``use_sim_time`` follow the bag; within one pass it never goes back.  Looping replays the
+bag again with its own stamps (the clock jumps back, as with ``ros2 bag play --loop``), or, with ``restamp_loops``,
+with every later pass shifted forward by the passes before it (log times, /clock and the header stamps of
+:data:`HEADER_TYPES`), so a long real-rate run sees time go forward and every set keeps a stamp of its own.  A start
+offset skips the first seconds, but the last message of each latched topic before the offset is still published,
+so late joiners get camera info and static transforms.  A duration stops each pass that many bag seconds after its
+first played message.
+
+Live stamps (``live_stamps``): every frame's header stamps become the wall clock at the moment it is sent (one
+stamp for all images of a set), as a live camera stamps its frames, so a graph without ``use_sim_time`` runs on
+the bag exactly as on cameras (no /clock needed); every pass of a loop gets new stamps.
+
+A stall (``pause_at_s``, ``pause_s``): at that bag time of the first pass the player stops publishing for
+``pause_s`` wall seconds (``/clock`` keeps ticking), then sends everything that became due at once -- a burst of
+sets with old stamps, as from a camera driver that hung -- and goes on at its rate.
 """
 
 from __future__ import annotations
@@ -30,6 +41,10 @@ from .errors import PlayerError
 
 IMAGE_MSGTYPE = "sensor_msgs/msg/Image"
 NS = 1_000_000_000
+#: message types whose first field is a std_msgs/Header (their stamps move with ``restamp_loops``/``live_stamps``)
+HEADER_TYPES = frozenset({IMAGE_MSGTYPE, "sensor_msgs/msg/CameraInfo", "sensor_msgs/msg/JointState",
+                          "sensor_msgs/msg/PointCloud2", "sensor_msgs/msg/CompressedImage",
+                          "geometry_msgs/msg/TransformStamped", "geometry_msgs/msg/PoseStamped"})
 
 
 def header_stamp_ns(data: bytes | memoryview) -> int | None:
@@ -42,6 +57,17 @@ def header_stamp_ns(data: bytes | memoryview) -> int | None:
     fmt = "<iI" if data[1] == 1 else ">iI"
     sec, nsec = struct.unpack_from(fmt, data, 4)
     return int(sec) * NS + int(nsec)
+
+
+def restamp(data: bytes, offset_ns: int) -> bytes:
+    """A copy of a CDR-serialized message with a leading ``std_msgs/Header`` whose stamp is ``offset_ns`` later."""
+    stamp = header_stamp_ns(data)
+    if stamp is None or offset_ns == 0:
+        return data
+    out = bytearray(data)
+    sec, nsec = divmod(stamp + int(offset_ns), NS)
+    struct.pack_into("<iI" if out[1] == 1 else ">iI", out, 4, sec, nsec)
+    return bytes(out)
 
 
 @dataclass(frozen=True)
@@ -59,6 +85,10 @@ class PlayerConfig:
     max_loops: int | None = None
     duration_s: float | None = None
     lockstep_window: int = 1
+    restamp_loops: bool = False
+    live_stamps: bool = False
+    pause_at_s: float | None = None
+    pause_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not (self.rate > 0.0) or self.rate != self.rate or self.rate == float("inf"):
@@ -77,6 +107,12 @@ class PlayerConfig:
             raise PlayerError(f"duration must be > 0 s, got {self.duration_s}")
         if self.max_loops is not None and self.max_loops < 1:
             raise PlayerError(f"max_loops must be >= 1, got {self.max_loops}")
+        if self.pause_at_s is not None and not (self.pause_at_s >= 0):
+            raise PlayerError(f"pause time must be >= 0 s, got {self.pause_at_s}")
+        if not (self.pause_s >= 0):
+            raise PlayerError(f"pause length must be >= 0 s, got {self.pause_s}")
+        if self.live_stamps and self.lockstep:
+            raise PlayerError("live stamps (wall-clock header stamps) are for a replay at a rate, not lock-step")
 
 
 @dataclass
@@ -242,6 +278,9 @@ class PlayerCore:
         self.gate = LockstepGate(cfg.lockstep_timeout_s, now, ack_sources, cfg.lockstep_window, cfg.lockstep_warmup_s)
         self.stats = PlayStats()
         self._clock_ns: int | None = None
+        self._offset_ns = 0                 # restamp_loops: shift of the current pass
+        self._paused = False
+        self._last_live: int | None = None
 
     def _wait_until(self, wall_t: float, stop: threading.Event, bag_t0: int, wall0: float) -> None:
         """Sleep until ``wall_t``, ticking /clock at clock_hz with the bag time that corresponds to now."""
@@ -256,7 +295,16 @@ class PlayerCore:
             else:
                 stop.wait(step)
             if self.clock is not None and self.now() < wall_t:
-                self.clock(bag_t0 + int((self.now() - wall0) * self.cfg.rate * NS))
+                self._publish_clock(bag_t0 + int((self.now() - wall0) * self.cfg.rate * NS))
+
+    def _publish_clock(self, t_ns: int) -> None:
+        """Publish ``t_ns`` (bag time of this pass, before the loop shift) on /clock; never back within a pass."""
+        t = t_ns + self._offset_ns
+        if self._clock_ns is not None and t < self._clock_ns:
+            t = self._clock_ns
+        self._clock_ns = t
+        if self.clock is not None:
+            self.clock(t)
 
     def _tick_clock(self) -> None:
         """Re-publish the current bag time on /clock (lock-step waits do not advance it)."""
@@ -264,16 +312,20 @@ class PlayerCore:
             self.clock(self._clock_ns)
 
     def _emit(self, frame: Frame) -> None:
-        if self.clock is not None:
-            self._clock_ns = frame.t_ns
-            self.clock(frame.t_ns)
-        for topic, _msgtype, data in frame.items:
-            self.publish(topic, data)
+        self._publish_clock(frame.t_ns)
+        off = self._offset_ns
+        if self.cfg.live_stamps:
+            off = time.time_ns() - frame.t_ns
+            if self._last_live is not None and frame.t_ns + off <= self._last_live:
+                off = self._last_live + 1 - frame.t_ns          # never the same stamp twice
+            self._last_live = frame.t_ns + off
+        for topic, msgtype, data in frame.items:
+            self.publish(topic, restamp(data, off) if off and msgtype in HEADER_TYPES else data)
         self.stats.frames += 1
         self.stats.messages += len(frame.items)
         if frame.is_set and frame.stamp_ns is not None:
             self.stats.sets += 1
-            self.stats.sent_wall[frame.stamp_ns] = time.time()
+            self.stats.sent_wall[frame.stamp_ns + off] = time.time()
         if self.progress is not None:
             self.progress(frame)
 
@@ -283,8 +335,12 @@ class PlayerCore:
         start_wall = self.now()
         loops = 0
         while not stop.is_set():
-            self._play_once(stop)
+            span = self._play_once(stop)
             loops += 1
+            if self.cfg.restamp_loops:
+                self._offset_ns += span
+            else:
+                self._clock_ns = None                 # the next pass starts the bag's time again
             self.stats.loops = loops
             if not self.cfg.loop or (self.cfg.max_loops is not None and loops >= self.cfg.max_loops):
                 break
@@ -295,16 +351,19 @@ class PlayerCore:
         self.stats.wall_s = self.now() - start_wall
         return self.stats
 
-    def _play_once(self, stop: threading.Event) -> None:
+    def _play_once(self, stop: threading.Event) -> int:
+        """One pass over the bag; returns its span in ns (first to last played frame, plus one set period)."""
         offset_ns = int(round(self.cfg.start_offset_s * NS))
         first_t: int | None = None
         held: dict[str, Frame] = {}  # latched messages before the offset
         bag_t0: int | None = None
         wall0 = 0.0
         any_played = False
+        last_t = 0
+        set_stamps: list[int] = []
         for frame in self.source():
             if stop.is_set():
-                return
+                break
             if first_t is None:
                 first_t = frame.t_ns
             if frame.t_ns < first_t + offset_ns:
@@ -319,15 +378,24 @@ class PlayerCore:
             if self.cfg.duration_s is not None and frame.t_ns - bag_t0 > self.cfg.duration_s * NS:
                 break
             any_played = True
+            if (self.cfg.pause_at_s is not None and not self._paused
+                    and frame.t_ns - bag_t0 >= self.cfg.pause_at_s * NS):
+                self._paused = True                  # a stall: what falls due meanwhile goes out at once after it
+                self._wait_until(self.now() + self.cfg.pause_s, stop, bag_t0, wall0)
             if self.cfg.lockstep:
                 if frame.is_set:
                     self.gate.wait(stop, tick=self._tick_clock)
             else:
                 self._wait_until(wall0 + (frame.t_ns - bag_t0) / NS / self.cfg.rate, stop, bag_t0, wall0)
                 if stop.is_set():
-                    return
+                    break
             if self.cfg.lockstep and frame.is_set and frame.stamp_ns is not None:
-                self.gate.sent(frame.stamp_ns)
+                self.gate.sent(frame.stamp_ns + self._offset_ns)
             self._emit(frame)
-        if first_t is not None and not any_played:
+            last_t = frame.t_ns
+            if frame.is_set and frame.stamp_ns is not None:
+                set_stamps.append(frame.stamp_ns)
+        if first_t is not None and not any_played and not stop.is_set():
             raise PlayerError(f"start offset {self.cfg.start_offset_s} s is beyond the end of the bag")
+        period = (set_stamps[-1] - set_stamps[0]) // (len(set_stamps) - 1) if len(set_stamps) > 1 else NS // 30
+        return (last_t - bag_t0 + period) if bag_t0 is not None else 0

@@ -1,7 +1,8 @@
 """``player``: publish a rosbag2 bag's topics over DDS (original timing, rate factor, or lock-step), with /clock.
 
-    player BAG [--rate R | --lockstep [--ack-topic T]] [--loop] [--start-offset S] [--topics T ...]
-               [--exclude T ...] [--no-clock] [--wait-subscribers N] [--skip-corrupt] [--ros-args ...]
+    player BAG [--rate R | --lockstep [--ack-topic T]] [--loop [--restamp-loops]] [--start-offset S]
+               [--topics T ...] [--exclude T ...] [--no-clock] [--wait-subscribers N] [--skip-corrupt]
+               [--pause-at S --pause S] [--ros-args ...]
 
 Topics whose type has no rclpy package here (``tf2_msgs/msg/TFMessage``: no tf2 wheels) are skipped with a
 warning.  Latched topics (transient-local in the bag's offered QoS, or ``--latched``) are published
@@ -38,7 +39,9 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=R
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
-ACK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
+#: lock-step acks and latency probes: reliable, so a loaded machine cannot lose an answer (a lost ack timed a set out
+#: in lock-step although the graph had answered it)
+ACK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.VOLATILE)
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -222,6 +225,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lockstep-window", type=int, default=1,
                    help="lock-step: sets allowed in flight unanswered (1 = strict; more pipelines the graph)")
     p.add_argument("--loop", action="store_true", help="replay forever (or --max-loops times)")
+    p.add_argument("--restamp-loops", action="store_true",
+                   help="with --loop: shift each later pass's times and header stamps forward, so time never jumps "
+                        "back and every set keeps a stamp of its own")
+    p.add_argument("--live-stamps", action="store_true",
+                   help="stamp every frame with the wall clock when it is sent (no /clock needed): the graph runs on "
+                        "the bag as on live cameras")
+    p.add_argument("--pause-at", type=float, default=None, metavar="S",
+                   help="a stall: at bag time S stop publishing for --pause seconds, then send what fell due at once")
+    p.add_argument("--pause", type=float, default=0.0, metavar="S", help="length of the --pause-at stall")
     p.add_argument("--max-loops", type=int, default=None)
     p.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds of the bag")
     p.add_argument("--duration", type=float, default=None, help="play only S seconds (from the offset)")
@@ -246,7 +258,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         cfg = PlayerConfig(rate=args.rate, lockstep=args.lockstep, loop=args.loop, start_offset_s=args.start_offset,
                            clock=not args.no_clock, clock_hz=args.clock_hz, lockstep_timeout_s=args.lockstep_timeout,
                            lockstep_warmup_s=args.lockstep_warmup, max_loops=args.max_loops, duration_s=args.duration,
-                           lockstep_window=args.lockstep_window)
+                           lockstep_window=args.lockstep_window, restamp_loops=args.restamp_loops,
+                           live_stamps=args.live_stamps, pause_at_s=args.pause_at, pause_s=args.pause)
     except HandEvalError as exc:
         print(f"player: error: {exc}", file=sys.stderr)
         return exc.exit_code

@@ -2,10 +2,13 @@
 
 A :class:`ReplaySession` starts the graph's processes (:class:`hand_eval.launcher.Launcher`), waits until every
 subscription that matters exists (the images' consumer and, when recording, the recorder on images and outputs; the
-tracker on the voxels: it starts last, and a cloud published before it subscribes is lost), plays the bag
+tracker on the voxels -- not the player's own voxel probe: the tracker subscribes only once its estimator is built,
+seconds after its publishers exist on a loaded machine, and a cloud published before that is lost), plays the bag
 (:class:`hand_eval.player_node.BagPlayer`, lock-step or at a rate), waits for the last set's command, and stops
 everything.  What it returns (:class:`ReplayResult`) is what both callers score: the player's statistics, the arrival
-time of every output per stamp, optionally CPU per process, and every process's exit status.
+time of every output per stamp, optionally CPU per process and every /diagnostics status, and every process's exit
+status.  ``stop_after_s`` ends a looping real-rate run after that long; :attr:`ReplaySession.launcher` is the running
+graph (a fault test kills a node through it).
 
 :func:`replay_overrides` states once the parameters a replay gives the graph: reliable images, the tracker's
 wall-clock watchdog held off, the bag's camera count, and the bag's rig as the tracker's ``rig_file`` (so the
@@ -41,10 +44,12 @@ PROBES: tuple[tuple[str, str], ...] = ((C.VOXELS_TOPIC, C.POINTCLOUD_MSGTYPE),
 #: machine makes them > 0.5 s), and a watchdog "tracking lost" makes the retargeter hold every input
 REPLAY_OVERRIDES = ("carver.image_qos=reliable", "tracker.sensor_timeout=30.0")
 CLK_TCK = os.sysconf("SC_CLK_TCK")
+#: the camera frames that make a set: raw images, or compressed ones (``carver.image_transport=compressed``)
+TRIGGER_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 
 
 def replay_overrides(nodes: Sequence[str], n_cameras: int, rig: Rig | None, rig_dir: Path,
-                     watchdog_off: bool = True) -> list[str]:
+                     watchdog_off: bool = True, live: bool = False) -> list[str]:
     """``NODE.PARAM=VALUE`` overrides of a replay for the graph nodes ``nodes``; writes ``rig_dir/rig.yaml``.
 
     ``watchdog_off`` False leaves the tracker's input watchdog as configured (a replay at the bag's own rate).
@@ -90,6 +95,12 @@ class ReplayResult:
     arrivals: dict[str, dict[int, list[float]]]
     exit_codes: dict[str, int]
     cpu_percent: dict[str, float] = field(default_factory=dict)
+    cpu_s: dict[str, float] = field(default_factory=dict)
+    """CPU seconds (user + system) of each process over the play (``player``: this process)."""
+    diagnostics: dict[str, list[tuple[float, dict[str, str]]]] = field(default_factory=dict)
+    """Status name -> (wall time, key -> value) of every /diagnostics status received (``diagnostics`` set)."""
+    restarts: dict[str, int] = field(default_factory=dict)
+    """Restarts per process (nodes with the ``restart`` exit policy)."""
 
 
 @dataclass
@@ -99,7 +110,8 @@ class ReplaySession:
     ``log`` receives the processes' output and the player's messages; ``where`` names it in error messages (a path,
     or a function returning the log's tail).  ``settle_s`` waits that long after the graph is ready before playing;
     ``drain_s`` is how long to wait for the last set's command; ``measure_cpu`` fills
-    :attr:`ReplayResult.cpu_percent` (each process, and ``player`` for this one).
+    :attr:`ReplayResult.cpu_percent` and ``cpu_s`` (each process, and ``player`` for this one); ``diagnostics``
+    records every /diagnostics status; ``stop_after_s`` stops playing after that many wall seconds (a looping run).
     """
 
     bag: Path
@@ -116,6 +128,9 @@ class ReplaySession:
     measure_cpu: bool = False
     ack_joint_states: bool = True
     progress: Callable[[Frame], None] | None = None
+    diagnostics: bool = False
+    stop_after_s: float | None = None
+    launcher: Launcher | None = field(default=None, init=False, repr=False)
 
     @property
     def recording(self) -> bool:
@@ -137,6 +152,7 @@ class ReplaySession:
         stop = stop or threading.Event()
         launcher = Launcher(self.specs, child_env(dds_profile=self.dds_profile),
                             sigint_timeout=self.shutdown_timeout, sigterm_timeout=2.0, out=self.log)
+        self.launcher = launcher
         ctx = Context()
         rclpy.init(context=ctx)
         player = None
@@ -153,34 +169,64 @@ class ReplaySession:
                     self.progress(frame)
 
             player = BagPlayer(self.bag, self.player, exclude=[C.TF_STATIC_TOPIC], ack_topic=C.ROBOT_COMMANDS_TOPIC,
+                               trigger_types=TRIGGER_TYPES,
                                ack_type=C.JOINT_STATE_MSGTYPE, context=ctx, progress=on_frame,
                                extra_acks=[(C.JOINT_STATES_TOPIC, C.JOINT_STATE_MSGTYPE)]
                                if self.ack_joint_states else [],
                                probes=list(PROBES), node_name=self.node_name,
                                log=self._player_log)
+            diags = self._record_diagnostics(player) if self.diagnostics else {}
             self._wait_graph(player, launcher)
             if self.settle_s > 0:
                 time.sleep(self.settle_s)
             pids = launcher.pids() if self.measure_cpu else {}
             cpu0 = {n: cpu_seconds(p) for n, p in pids.items()}
             me0 = time.process_time()
-            stats = player.play(stop)
+            timer = threading.Timer(self.stop_after_s, stop.set) if self.stop_after_s else None
+            if timer is not None:
+                timer.daemon = True
+                timer.start()
+            try:
+                stats = player.play(stop)
+            finally:
+                if timer is not None:
+                    timer.cancel()
             self._dead(launcher, "during the replay")
             self._drain(player)
             cpu: dict[str, float] = {}
+            cpu_s: dict[str, float] = {}
             if self.measure_cpu and stats.wall_s > 0:
-                cpu = {n: (cpu_seconds(p) - cpu0[n]) / stats.wall_s * 100.0 for n, p in pids.items()}
-                cpu["player"] = (time.process_time() - me0) / stats.wall_s * 100.0
+                cpu_s = {n: cpu_seconds(p) - cpu0[n] for n, p in pids.items() if p in launcher.pids().values()}
+                cpu_s["player"] = time.process_time() - me0
+                cpu = {n: v / stats.wall_s * 100.0 for n, v in cpu_s.items()}
             self._dead(launcher, "during the replay")
             arrivals = player.arrivals
+            restarts = dict(launcher.restarts)
         finally:
             codes = launcher.shutdown()
             if player is not None:
                 player.close()
             rclpy.try_shutdown(context=ctx)
-        return ReplayResult(stats, arrivals, dict(codes), cpu)
+        return ReplayResult(stats, arrivals, dict(codes), cpu, cpu_s, diags, restarts)
 
     # ------------------------------------------------------------------ steps
+    @staticmethod
+    def _record_diagnostics(player: Any) -> dict[str, list[tuple[float, dict[str, str]]]]:
+        """Subscribe the player's node to /diagnostics; the returned dict fills as statuses arrive."""
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from hand_msgs_py.qos import reliable_qos
+
+        out: dict[str, list[tuple[float, dict[str, str]]]] = {}
+
+        def cb(msg: DiagnosticArray) -> None:
+            now = time.time()
+            for st in msg.status:
+                out.setdefault(st.name, []).append((now, {kv.key: kv.value for kv in st.values}))
+
+        player.node.create_subscription(DiagnosticArray, C.DIAGNOSTICS_TOPIC, cb, reliable_qos(100))
+        return out
+
     def _player_log(self, line: str) -> None:
         self.log.write(f"[player] {line}\n")
 
@@ -208,7 +254,7 @@ class ReplaySession:
                 for topic in (C.ROBOT_COMMANDS_TOPIC, C.JOINT_STATES_TOPIC, C.WRIST_POSE_TOPIC, *player.triggers):
                     if not any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(topic)):
                         return f"the recorder on {topic}"
-            if self.tracking and not any(i.node_name != "recorder"
+            if self.tracking and not any(i.node_name not in ("recorder", node.get_name())   # not our own probe
                                          for i in node.get_subscriptions_info_by_topic(C.VOXELS_TOPIC)):
                 return f"the tracker on {C.VOXELS_TOPIC}"
             first = player.triggers[0] if player.triggers else None          # the graph's consumer of images

@@ -152,14 +152,21 @@ def numpy_to_image(arr: ArrayLike, encoding: str, stamp: Stamp = None, frame_id:
 # ----------------------------------------------------------------------------------------------- point clouds
 
 def _cloud_dtype(msg: PointCloud2) -> np.dtype:
-    """A structured dtype (itemsize = point_step) describing the cloud's fields, validated against point_step."""
+    """A structured dtype (itemsize = point_step) describing the cloud's fields, validated against point_step.
+
+    The byte order is the message's ``is_bigendian`` (the fields are read in that order whatever the host's); a
+    field that overruns ``point_step``, overlaps another field, has no name or repeats a name is refused.
+    """
     names, formats, offsets = [], [], []
     order: Literal["<", ">"] = ">" if msg.is_bigendian else "<"
     ps = int(msg.point_step)
+    spans: list[tuple[int, int, str]] = []
     for f in msg.fields:
         base = _PF_TO_DTYPE.get(int(f.datatype))
         if base is None:
             raise ConversionError(f"field {f.name!r} has unknown PointField datatype {f.datatype}")
+        if not f.name:
+            raise ConversionError("a PointCloud2 field has an empty name")
         count = max(int(f.count), 1)
         size = base.itemsize * count
         if int(f.offset) + size > ps:
@@ -167,10 +174,19 @@ def _cloud_dtype(msg: PointCloud2) -> np.dtype:
                                   f"overruns point_step {ps}")
         if f.name in names:
             raise ConversionError(f"field {f.name!r} appears twice")
+        start = int(f.offset)
+        for a, b, other in spans:
+            if start < b and a < start + size:
+                raise ConversionError(f"field {f.name!r} (bytes {start}..{start + size - 1}) overlaps field "
+                                      f"{other!r} (bytes {a}..{b - 1})")
+        spans.append((start, start + size, str(f.name)))
         names.append(f.name)
         formats.append((base.newbyteorder(order), (count,)) if count > 1 else base.newbyteorder(order))
-        offsets.append(int(f.offset))
-    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": ps})
+        offsets.append(start)
+    try:
+        return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": ps})
+    except (ValueError, TypeError) as exc:                   # e.g. a point_step beyond a C int
+        raise ConversionError(f"PointCloud2 field layout is not usable (point_step {ps}): {exc}") from None
 
 
 def _cloud_records(msg: PointCloud2) -> np.ndarray:
@@ -212,7 +228,8 @@ def pointcloud2_to_xyz(msg: PointCloud2) -> F32:
     for i, n in enumerate("xyz"):
         if recs.dtype[n].shape:
             raise ConversionError(f"field {n!r} has count > 1; expected a scalar coordinate")
-        out[:, i] = recs[n]
+        with np.errstate(over="ignore", invalid="ignore"):     # float64 beyond float32 becomes inf (refused later)
+            out[:, i] = recs[n]
     return out
 
 
@@ -275,12 +292,22 @@ def voxels_to_pointcloud2(centres: ArrayLike, leaf_size: float | ArrayLike, fram
 
 
 def pointcloud2_to_voxels(msg: PointCloud2) -> tuple[F32, F32]:
-    """A voxel cloud -> (centres (N, 3) float32, leaf edges (N,) float32 in metres)."""
+    """A voxel cloud -> (centres (N, 3) float32, leaf edges (N,) float32 in metres).
+
+    The ``size`` field must be one floating-point number per point; values are not range-checked here (see
+    :class:`hand_msgs_py.voxels.VoxelCloud`).
+    """
     fields = pointcloud2_to_fields(msg)
     if VOXEL_SIZE_FIELD not in fields:
         raise ConversionError(f"cloud has no {VOXEL_SIZE_FIELD!r} field (voxel clouds carry each leaf's edge "
                               f"length); fields: {sorted(fields)}")
-    return pointcloud2_to_xyz(msg), fields[VOXEL_SIZE_FIELD].astype(np.float32, copy=False).reshape(-1)
+    size = fields[VOXEL_SIZE_FIELD]
+    if size.ndim != 1 or size.dtype.kind != "f":
+        raise ConversionError(f"field {VOXEL_SIZE_FIELD!r} must be one float32/float64 per point, got "
+                              f"{size.dtype.name} x {size.shape[1] if size.ndim > 1 else 1}")
+    with np.errstate(over="ignore", invalid="ignore"):
+        sizes = size.astype(np.float32, copy=False)
+    return pointcloud2_to_xyz(msg), sizes
 
 
 # ----------------------------------------------------------------------------------------------- camera info

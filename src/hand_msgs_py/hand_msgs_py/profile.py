@@ -68,7 +68,7 @@ class SurfaceModel:
 
     points: NDArray[np.float32]
     link: NDArray[np.int16]
-    voxel_size: float
+    leaf_size: float
     normals: NDArray[np.float32] | None = None
 
     def __post_init__(self) -> None:
@@ -80,8 +80,8 @@ class SurfaceModel:
             raise ProfileError("surface.link", f"link ids must be in [0, {len(LINK_NAMES)})")
         if not np.all(np.isfinite(self.points)):
             raise ProfileError("surface.points", "non-finite surface points")
-        if not (self.voxel_size > 0 and math.isfinite(self.voxel_size)):
-            raise ProfileError("surface.voxel_size", f"must be positive, got {self.voxel_size}")
+        if not (self.leaf_size > 0 and math.isfinite(self.leaf_size)):
+            raise ProfileError("surface.leaf_size", f"must be positive, got {self.leaf_size}")
 
 
 @dataclass
@@ -280,7 +280,7 @@ def save_surface(surface: SurfaceModel, path: str | os.PathLike[str], overwrite:
     """Atomically write a surface npz."""
     def _w(tmp: Path) -> None:
         arrays: dict[str, Any] = {"points": surface.points, "link": surface.link,
-                                  "voxel_size": np.float64(surface.voxel_size), "link_names": np.array(LINK_NAMES)}
+                                  "leaf_size": np.float64(surface.leaf_size), "link_names": np.array(LINK_NAMES)}
         if surface.normals is not None:
             arrays["normals"] = surface.normals
         with open(tmp, "wb") as fh:
@@ -299,7 +299,8 @@ def load_surface(path: str | os.PathLike[str]) -> SurfaceModel:
             if names != LINK_NAMES:
                 raise ProfileError("surface.link_names", f"{p} was written for another skeleton ({len(names)} links)")
             normals = z["normals"] if "normals" in z.files else None
-            return SurfaceModel(z["points"], z["link"], float(z["voxel_size"]), normals)
+            edge = z["leaf_size"] if "leaf_size" in z.files else z["voxel_size"]    # files written before the rename
+            return SurfaceModel(z["points"], z["link"], float(edge), normals)
     except (KeyError, ValueError, OSError) as exc:
         raise ProfileError("surface", f"{p} is not a valid surface file: {exc}") from exc
 

@@ -2,7 +2,11 @@
 
 Carver, calibrator and tracker share this value instead of passing ``(centres, sizes)`` pairs that each cleans by
 its own rule. A cloud has one leaf edge (``leaf_size``, metres): the carver emits its finest leaves only, and a cloud
-whose ``size`` field mixes edges is refused rather than reduced to a median.
+whose ``size`` field mixes edges is refused rather than reduced to a median.  A leaf edge outside
+``(0, MAX_LEAF_SIZE]`` is refused too: it is what a cloud read with the wrong byte order or a garbage ``size`` field
+looks like, and a consumer would size its grids from it.  :meth:`VoxelCloud.within` drops the voxels outside a box
+(:func:`workspace_bounds`: the contract's workspace plus a margin), so a stray voxel far away cannot size a grid
+either.
 """
 
 from __future__ import annotations
@@ -13,12 +17,35 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .contract import WORKSPACE_CENTRE, WORKSPACE_SIZE
 from .errors import ConversionError
 
 F64 = NDArray[np.float64]
 
 #: Relative tolerance within which float32 leaf edges count as one size.
 SIZE_RTOL = 1e-5
+
+#: The largest leaf edge a cloud may carry (m): the carver's own upper bound on ``leaf_size``.
+MAX_LEAF_SIZE = 0.05
+
+#: How far outside the contract's workspace box (m, on every side) a consumer still takes voxels.
+WORKSPACE_MARGIN = 0.064
+
+
+def workspace_bounds(margin: float = WORKSPACE_MARGIN) -> tuple[F64, F64]:
+    """``(lo, hi)`` corners of the contract's workspace box (``WORKSPACE_CENTRE`` / ``WORKSPACE_SIZE``) grown by
+    ``margin`` metres on every side: where a consumer of /hand/voxels takes voxels from."""
+    if not (math.isfinite(margin) and margin >= 0):
+        raise ValueError(f"workspace margin must be finite and >= 0 m, got {margin!r}")
+    c = np.asarray(WORKSPACE_CENTRE, dtype=np.float64)
+    h = 0.5 * np.asarray(WORKSPACE_SIZE, dtype=np.float64) + float(margin)
+    return c - h, c + h
+
+
+def _check_leaf(size: float) -> None:
+    if not (math.isfinite(size) and 0.0 < size <= MAX_LEAF_SIZE):
+        raise VoxelCloudError(f"leaf_size must be finite and in (0, {MAX_LEAF_SIZE}] m, got {size!r} (a wrong "
+                              f"byte order or a garbage size field reads like this)")
 
 
 class VoxelCloudError(ConversionError):
@@ -42,8 +69,8 @@ class VoxelCloud:
             raise VoxelCloudError(f"{int((~np.isfinite(c).all(axis=1)).sum())} of {len(c)} voxel centres are "
                                   f"not finite")
         s = float(self.leaf_size)
-        if len(c) and not (math.isfinite(s) and s > 0):
-            raise VoxelCloudError(f"leaf_size must be finite and > 0 m, got {self.leaf_size!r}")
+        if len(c):
+            _check_leaf(s)
         c.setflags(write=False)
         object.__setattr__(self, "centres", c)
         object.__setattr__(self, "leaf_size", s)
@@ -64,6 +91,7 @@ class VoxelCloud:
             smallest = float(np.nanmin(s)) if np.isfinite(s).any() else s[0]
             raise VoxelCloudError(f"voxel sizes must be finite and > 0 m, got min {smallest!r}")
         lo, hi = float(s.min()), float(s.max())
+        _check_leaf(hi)
         if hi - lo > SIZE_RTOL * hi:
             raise VoxelCloudError(f"voxel cloud mixes leaf sizes {lo:.6g} to {hi:.6g} m; one leaf size per cloud "
                                   f"is expected (the carver's finest leaves)")
@@ -92,6 +120,24 @@ class VoxelCloud:
     def empty(cls) -> VoxelCloud:
         """A cloud without voxels (a frame in which nothing was carved)."""
         return cls(np.zeros((0, 3)), 0.0)
+
+    def within(self, lo: ArrayLike, hi: ArrayLike) -> tuple[VoxelCloud, int]:
+        """The voxels whose centre lies in the box ``[lo, hi]`` (m, inclusive) and how many were outside.
+
+        Consumers call it with :func:`workspace_bounds` before they size anything from the cloud's extent."""
+        a = np.asarray(lo, dtype=np.float64).reshape(3)
+        b = np.asarray(hi, dtype=np.float64).reshape(3)
+        if not (np.isfinite(a).all() and np.isfinite(b).all() and np.all(a <= b)):
+            raise VoxelCloudError(f"box corners must be finite with lo <= hi, got {a.tolist()} and {b.tolist()}")
+        if not len(self):
+            return self, 0
+        inside = np.all((self.centres >= a) & (self.centres <= b), axis=1)
+        outside = int(len(self) - int(inside.sum()))
+        if outside == 0:
+            return self, 0
+        if outside == len(self):
+            return VoxelCloud.empty(), outside
+        return VoxelCloud(self.centres[inside], self.leaf_size), outside
 
     def __len__(self) -> int:
         return int(self.centres.shape[0])

@@ -5,8 +5,16 @@ Subscribes to /hand/joint_states (human joints by name), /hand/user_model (latch
 state, used for the first command).  Publishes /robot_hand/joint_commands (sensor_msgs/JointState, URDF joint names,
 header.stamp from :attr:`hand_retarget.retarget.Retargeter.stamp_ns`: the input's stamp for a command that answers a
 fresh valid input, else the node clock) and, if ``publish_trajectory``, a one-point trajectory_msgs/JointTrajectory.
-A watchdog timer at ``rate_hz`` publishes hold/ramp commands while the input is stale or lost.  Parameters are
-declared from :class:`hand_retarget.config.RetargeterNodeConfig`.
+A watchdog timer publishes hold/ramp commands at ``rate_hz`` while the input is stale or lost; while commands are
+flowing it only checks four times per ``input_timeout`` (each timer tick costs rclpy about a millisecond, and 50
+idle ticks a second were a twentieth of a core), so the first hold follows the input going stale by at most a
+quarter of ``input_timeout``.  Parameters are declared from :class:`hand_retarget.config.RetargeterNodeConfig`.
+
+The tracker publishes a frame's ``tracking_ok`` just before its joint states; the tracking_ok subscription is
+created first, so when both are waiting the executor takes the status first and the frame is judged with its own
+status (taken the other way round, the first frame after a "lost" report was refused).  Each input is cheap here, so
+every one is processed in its callback; an input older than the newest already taken is dropped and counted
+(``stale_dropped``).  Every callback is guarded: an exception is logged, counted (``callback_errors``) and survived.
 """
 
 from __future__ import annotations
@@ -34,7 +42,7 @@ from hand_msgs_py.convert import ns_to_stamp, stamp_to_ns
 from hand_msgs_py.errors import HandMsgsError
 from hand_msgs_py.profile import load_profile, profile_from_yaml
 from hand_msgs_py.qos import latched_qos, reliable_qos
-from hand_msgs_py.rosnode import declare_config, main_of
+from hand_msgs_py.rosnode import callback_error_values, declare_config, guarded, main_of
 
 from .config import NODE_NAME, TRAJECTORY_TOPIC, RetargeterNodeConfig
 from .errors import RetargetError
@@ -59,17 +67,26 @@ class RetargeterNode(Node):
         self.cfg = cfg
         self.joints = list(cfg.joints)
         self.publish_trajectory = self.params.publish_trajectory
+        self.errors: dict[str, int] = {}          # callback_errors.<name> (hand_msgs_py.rosnode.guarded)
         self.pub = self.create_publisher(JointState, ROBOT_COMMANDS_TOPIC, reliable_qos())
         self.traj_pub = (self.create_publisher(JointTrajectory, self.params.trajectory_topic, reliable_qos())
                          if self.publish_trajectory else None)
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joints, reliable_qos())
-        self.create_subscription(JointState, ROBOT_STATE_TOPIC, self._on_robot_state, reliable_qos())
-        self.create_subscription(Bool, self.params.tracking_ok_topic, self._on_tracking_ok, reliable_qos())
+        # tracking_ok before joint_states: the executor takes ready subscriptions in creation order (module doc)
+        self.create_subscription(Bool, self.params.tracking_ok_topic,
+                                 guarded(self, "tracking_ok", self._on_tracking_ok, self.errors), reliable_qos())
+        self.create_subscription(JointState, JOINT_STATES_TOPIC, guarded(self, "joint_states", self._on_joints,
+                                                                         self.errors), reliable_qos())
+        self.create_subscription(JointState, ROBOT_STATE_TOPIC, guarded(self, "robot_state", self._on_robot_state,
+                                                                        self.errors), reliable_qos())
         if mode == "vector":
-            self.create_subscription(String, USER_MODEL_TOPIC, self._on_profile, latched_qos())
-        self.create_timer(1.0 / cfg.safety.rate_hz, self._on_timer)
+            self.create_subscription(String, USER_MODEL_TOPIC, guarded(self, "user_model", self._on_profile,
+                                                                       self.errors), latched_qos())
+        self._fast_ns = int(round(1e9 / cfg.safety.rate_hz))
+        self._slow_ns = max(self._fast_ns, int(round(cfg.safety.input_timeout * 1e9 / 4.0)))
+        self.watchdog = self.create_timer(self._slow_ns * 1e-9, guarded(self, "watchdog", self._on_timer,
+                                                                         self.errors))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, reliable_qos())
-        self.create_timer(1.0, self._on_diagnostics)
+        self.create_timer(1.0, guarded(self, "diagnostics", self._on_diagnostics, self.errors))
         self.mode = mode
         self.last_problem = ""
         self._have_measured = False
@@ -116,6 +133,16 @@ class RetargeterNode(Node):
             self.core.last_error = ""
         if cmd is not None:
             self._publish(cmd)
+        self._pace()
+
+    def _pace(self) -> None:
+        """Watchdog at ``rate_hz`` while holding or ramping (or tracking lost), else four checks per input_timeout."""
+        f = self.core.filter
+        holding = f.state.value in ("holding", "ramping") or not f.tracking_ok
+        period = self._fast_ns if holding else self._slow_ns
+        if self.watchdog.timer_period_ns != period:
+            self.watchdog.timer_period_ns = period
+            self.watchdog.reset()
 
     def _on_robot_state(self, msg: JointState) -> None:
         if self.core.filter.last is None and self.core.set_measured(list(msg.name), list(msg.position)):
@@ -125,6 +152,7 @@ class RetargeterNode(Node):
 
     def _on_tracking_ok(self, msg: Bool) -> None:
         self.core.filter.set_tracking_ok(bool(msg.data))
+        self._pace()
 
     def _on_profile(self, msg: String) -> None:
         try:
@@ -142,8 +170,10 @@ class RetargeterNode(Node):
         st.hardware_id = self.cfg.name
         st.level = DiagnosticStatus.OK if f.state.value in ("tracking", "waiting") else DiagnosticStatus.WARN
         st.message = f"{f.state.value}" + (f" (last input problem: {self.last_problem})" if self.last_problem else "")
+        extra = {"stamps_renumbered": str(self.core.stamper.bumped), "time_resets": str(self.core.stamper.resets),
+                 **callback_error_values(self.errors)}
         st.values = [KeyValue(key="mode", value=self.mode), KeyValue(key="state", value=f.state.value)] + [
-            KeyValue(key=k, value=str(v)) for k, v in f.counts.items()]
+            KeyValue(key=k, value=str(v)) for k, v in {**f.counts, **extra}.items()]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [st]
@@ -153,6 +183,7 @@ class RetargeterNode(Node):
         cmd = self.core.tick()
         if cmd is not None:
             self._publish(cmd)
+        self._pace()
 
 
 main = main_of(RetargeterNode, "retargeter", fatal=(RetargetError, HandMsgsError))

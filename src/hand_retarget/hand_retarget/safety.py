@@ -17,9 +17,13 @@ injected clock (seconds), so tests drive it with a simulated one; ``dt`` is the 
 capped at ``max_dt`` so a pause never licenses a jump, and zero if the clock went backwards (a bag loop); the first
 command uses ``first_dt`` (the watchdog period, 1 / ``rate_hz``).
 
-:class:`CommandStamper` gives every command its header stamp: the node clock, except that a command answering a
-fresh valid input carries that input's stamp (which the filter has checked lies within ``input_timeout`` of the node
-clock, so frames can be matched to the commands they produced); stamps are strictly increasing within one time base.
+:class:`CommandStamper` gives every command its header stamp: a command answering a fresh valid input carries that
+input's stamp (which the filter has checked lies within ``input_timeout`` of the node clock, so frames can be matched
+to the commands they produced); a hold, ramp or reject command carries the oldest stamp a fresh input may still have
+(node clock - ``input_timeout``, or just after the previous command's stamp when that is later).  Stamps are strictly
+increasing within one time base, and no answer is ever renumbered: a hold stamped with the plain clock would be
+later than the next answers' capture stamps (they lag the clock by the graph's latency) and push them off their
+frames.  An input older than the newest one already taken (out of order) is dropped and counted (``stale_dropped``).
 """
 
 from __future__ import annotations
@@ -93,7 +97,7 @@ class SafetyFilter:
         self._last_stamp: float | None = None
         self._tracking_ok = True
         self._lost_since: float | None = None
-        self.counts = {"valid": 0, "invalid": 0, "stale": 0, "commands": 0}
+        self.counts = {"valid": 0, "invalid": 0, "stale": 0, "stale_dropped": 0, "commands": 0}
 
     @classmethod
     def from_config(cls, cfg: RobotHandConfig, clock: Callable[[], float]) -> SafetyFilter:
@@ -110,6 +114,11 @@ class SafetyFilter:
             return False
         self.measured = np.clip(m, self.lower, self.upper)
         return True
+
+    @property
+    def tracking_ok(self) -> bool:
+        """The tracker's last reported status (True until it reports otherwise)."""
+        return self._tracking_ok
 
     def set_tracking_ok(self, ok: bool) -> None:
         """The tracker's own status: False (lost) makes every input stale until it reports True again."""
@@ -161,7 +170,8 @@ class SafetyFilter:
     def update(self, target: ArrayLike | None, stamp: float | None = None) -> F64 | None:
         """One input: a target joint vector (None/non-finite/wrong size = invalid) with its header stamp (s).
 
-        Returns the command to send, or None before the first valid input.
+        Returns the command to send, or None before the first valid input and for an input older than the newest
+        one taken (out of order, by less than ``input_timeout``: counted in ``stale_dropped``, never commanded).
         """
         now = self.clock()
         tgt = None if target is None else np.asarray(target, dtype=float)
@@ -178,8 +188,10 @@ class SafetyFilter:
             self.state = State.HOLDING
             return self._move(self.last, now)
         assert tgt is not None and stamp is not None
-        if self._last_stamp is None or stamp >= self._last_stamp or self._last_stamp - stamp > self.input_timeout:
-            self._last_stamp = float(stamp)   # newest stamp; a big step back is a bag loop, so take it
+        if self._last_stamp is not None and self._last_stamp - self.input_timeout <= stamp < self._last_stamp:
+            self.counts["stale_dropped"] += 1      # an older frame after a newer one: commanding it would step back
+            return None
+        self._last_stamp = float(stamp)            # newest stamp; a step back beyond input_timeout is a bag loop
         fresh = now - stamp <= self.input_timeout and self._tracking_ok
         if not fresh:
             self.counts["stale"] += 1
@@ -213,13 +225,17 @@ class SafetyFilter:
 
 
 class CommandStamper:
-    """Header stamps (ns) for commands: from the node clock, strictly increasing, never a rejected input's stamp.
+    """Header stamps (ns) for commands: strictly increasing, within ``tolerance_ns`` of the node clock, never a
+    rejected input's stamp.
 
     :meth:`stamp` takes the node clock ``now_ns`` and, for a command that answers a fresh valid input, that input's
-    stamp ``answered_ns``; it echoes the input stamp only when it lies within ``tolerance_ns`` of the clock, else uses
-    the clock.  A stamp not after the previous one becomes previous + 1 ns (counted in ``bumped``).  A clock that
-    goes backwards by more than ``tolerance_ns`` (a bag loop or restarted simulation under ``use_sim_time``) starts
-    a new time base (counted in ``resets``) instead of stamping from the old one forever.
+    stamp ``answered_ns``; it echoes the input stamp when it lies within ``tolerance_ns`` of the clock.  Any other
+    command (hold, ramp, reject, or an answer whose stamp is too far off) is stamped ``now_ns - tolerance_ns``, the
+    oldest stamp a fresh input may still carry, so a later answer is never earlier than it.  A stamp not after the
+    previous one becomes previous + 1 ns (an answer renumbered so is counted in ``bumped``; with inputs in order
+    that does not happen).  A clock that goes backwards by more than ``tolerance_ns`` (a bag loop or restarted
+    simulation under ``use_sim_time``) starts a new time base (counted in ``resets``) instead of stamping from the
+    old one forever.
     """
 
     def __init__(self, tolerance_ns: int) -> None:
@@ -238,11 +254,10 @@ class CommandStamper:
             self.last_ns = None
             self.resets += 1
         self._last_now = now_ns
-        out = now_ns
-        if answered_ns is not None and abs(int(answered_ns) - now_ns) <= self.tolerance_ns:
-            out = int(answered_ns)
+        answer = answered_ns is not None and abs(int(answered_ns) - now_ns) <= self.tolerance_ns
+        out = int(answered_ns) if answer and answered_ns is not None else now_ns - self.tolerance_ns
         if self.last_ns is not None and out <= self.last_ns:
             out = self.last_ns + 1
-            self.bumped += 1
+            self.bumped += int(answer)
         self.last_ns = out
         return out

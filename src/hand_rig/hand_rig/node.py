@@ -3,7 +3,9 @@
 Per camera ``i`` of the rig YAML it publishes ``/hand/cam{i}/image_raw`` and ``/hand/cam{i}/camera_info`` (one stamp
 per capture set: grab all, stamp, retrieve all) and, once at start-up, ``/hand/cam{i}/pose`` (transient-local).
 Device health goes to ``/diagnostics`` once per ``diagnostics_period_s``.  The capture itself is
-:class:`hand_rig.capture.MultiCapture`; this module only maps it to messages.
+:class:`hand_rig.capture.MultiCapture`; this module only maps it to messages.  Both timers are
+:func:`~hand_msgs_py.rosnode.guarded`: an unexpected exception (a device, a driver) is logged, counted
+(``callback_errors``) and the node keeps capturing.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from hand_msgs_py.contract import (
 from hand_msgs_py.convert import intrinsics_to_camera_info, matrix_to_transform_stamped, ns_to_stamp, numpy_to_image
 from hand_msgs_py.errors import HandMsgsError
 from hand_msgs_py.qos import latched_qos, reliable_qos
-from hand_msgs_py.rosnode import declare_config, main_of
+from hand_msgs_py.rosnode import callback_error_values, declare_config, guarded, main_of
 
 from .capture import CameraStatus, DeviceFactory, MultiCapture
 from .config import NODE_NAME, CameraNodeConfig
@@ -84,8 +86,11 @@ class CameraNode(Node):
                                     clock_ns=lambda: self.get_clock().now().nanoseconds)
         self.sets_published = 0
         self.incomplete_sets = 0
-        self._timer = self.create_timer(1.0 / self.config.rate_hz, self._tick)
-        self._diag_timer = self.create_timer(self.config.diagnostics_period_s, self.publish_diagnostics)
+        self.errors: dict[str, int] = {}
+        """Exceptions caught by the callback guards (``callback_errors`` in the diagnostics)."""
+        self._timer = self.create_timer(1.0 / self.config.rate_hz, guarded(self, "capture", self._tick, self.errors))
+        self._diag_timer = self.create_timer(self.config.diagnostics_period_s,
+                                             guarded(self, "diagnostics", self.publish_diagnostics, self.errors))
         self.get_logger().info(f"camera node: {len(self.sources)} camera(s) from {self.config.rig}, "
                                f"{self.config.encoding} at {self.config.rate_hz:g} Hz on {ns}/cam*/")
 
@@ -116,7 +121,8 @@ class CameraNode(Node):
         summary = DiagnosticStatus(name="hand_rig camera: sets", hardware_id=self.config.rig,
                                    level=DiagnosticStatus.OK, message="capture sets")
         summary.values = [KeyValue(key="published", value=str(self.sets_published)),
-                          KeyValue(key="incomplete", value=str(self.incomplete_sets))]
+                          KeyValue(key="incomplete", value=str(self.incomplete_sets))] + [
+            KeyValue(key=k, value=v) for k, v in callback_error_values(self.errors).items()]
         arr.status.append(summary)
         self._diag_pub.publish(arr)
 

@@ -16,6 +16,9 @@
     rig_file: ''
     # Cameras to assemble from the topics when rig_file is empty, [1, 64].
     num_cameras: 8
+    # m. Voxels farther than this outside the contract's workspace box are dropped before the estimator (counted as
+    # points_outside_workspace), [0, 10].
+    workspace_margin: 0.064
     # ``silhouette`` (default: rationed model samples against the voxels + silhouette coverage in every camera;
     # needs the camera rig), ``ours`` (rationed samples + the voxel -> model term: voxels only, no rig) or
     # ``thesis`` (the thesis's fixed surface sample, for the ablation). One of: silhouette, ours, thesis.
@@ -72,10 +75,10 @@
     # Seed of the per-frame voxel and pixel draws and of the initialization (deterministic replays), [0,
     # 2147483647].
     seed: 0
-    # Hz. Expected voxel rate: the dt of the very first prediction and the node's watchdog timer rate, (0, 1000].
+    # Hz. Expected voxel rate: the dt of the very first prediction, (0, 1000].
     frequency: 30.0
     # s, on the node clock (wall time live, /clock with use_sim_time). Without voxels for this long the node
-    # publishes tracking_ok = false, (0, 60].
+    # publishes tracking_ok = false (its watchdog checks four times per sensor_timeout), (0, 60].
     sensor_timeout: 0.5
     # s. A forward gap between stamps longer than this re-initializes (a prediction over it is meaningless), (0,
     # 10].
@@ -115,3 +118,12 @@
     nis_threshold: 8.0
     # Voxels a cloud needs to (re-)initialize from, [10, 1e7]. Range [10, 10000000].
     init_min_voxels: 200
+    # Voxels a cloud needs to update the filter; a smaller (but non-empty) cloud cannot be a hand in view and is
+    # used for prediction only (not ok, counted as ``implausible_clouds``), [1, 1e7]. Range [1, 10000000].
+    min_update_voxels: 50
+    # m^3. A cloud carving more volume than this (a hand's hull is well under 1 litre, a forearm in view adds about
+    # 0.6) is not a hand: prediction only, counted as ``implausible_clouds``, (0, 1].
+    max_cloud_volume: 0.004
+    # m. A wrist estimate this far outside the workspace box (the contract's capture volume) is a lost track: the
+    # filter re-initializes (reset reason ``left_workspace``) instead of publishing it, [0, 1].
+    wrist_workspace_margin: 0.064

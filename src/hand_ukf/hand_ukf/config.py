@@ -19,6 +19,7 @@ from typing import Any
 
 from hand_msgs_py.contract import WORLD_FRAME
 from hand_msgs_py.params import ParamError, ParamSpec, describe
+from hand_msgs_py.voxels import WORKSPACE_MARGIN
 
 from .errors import ConfigError
 from .state import resolve_dof_set
@@ -148,11 +149,10 @@ class TrackerConfig(ObservationParams):
     """All tracker parameters: the observation's (inherited) and the filter's."""
 
     frequency: float = 30.0
-    """Hz. Expected voxel rate: the dt of the very first prediction and the node's watchdog timer rate,
-    (0, 1000]."""
+    """Hz. Expected voxel rate: the dt of the very first prediction, (0, 1000]."""
     sensor_timeout: float = 0.5
     """s, on the node clock (wall time live, /clock with use_sim_time). Without voxels for this long the node
-    publishes tracking_ok = false, (0, 60]."""
+    publishes tracking_ok = false (its watchdog checks four times per sensor_timeout), (0, 60]."""
     max_dt: float = 0.5
     """s. A forward gap between stamps longer than this re-initializes (a prediction over it is meaningless),
     (0, 10]."""
@@ -190,6 +190,15 @@ class TrackerConfig(ObservationParams):
     """Divergence when the window's mean NIS / m exceeds this, (0, 1e6]."""
     init_min_voxels: int = 200
     """Voxels a cloud needs to (re-)initialize from, [10, 1e7]."""
+    min_update_voxels: int = 50
+    """Voxels a cloud needs to update the filter; a smaller (but non-empty) cloud cannot be a hand in view and is
+    used for prediction only (not ok, counted as ``implausible_clouds``), [1, 1e7]."""
+    max_cloud_volume: float = 0.004
+    """m^3. A cloud carving more volume than this (a hand's hull is well under 1 litre, a forearm in view adds about
+    0.6) is not a hand: prediction only, counted as ``implausible_clouds``, (0, 1]."""
+    wrist_workspace_margin: float = 0.064
+    """m. A wrist estimate this far outside the workspace box (the contract's capture volume) is a lost track: the
+    filter re-initializes (reset reason ``left_workspace``) instead of publishing it, [0, 1]."""
 
     def validate(self) -> None:
         """Refuse out-of-range values and an unknown DOF set (ConfigError names the parameter)."""
@@ -235,6 +244,9 @@ class TrackerNodeConfig:
     from /hand/cam{i}/camera_info and the latched /hand/cam{i}/pose."""
     num_cameras: int = 8
     """Cameras to assemble from the topics when rig_file is empty, [1, 64]."""
+    workspace_margin: float = WORKSPACE_MARGIN
+    """m. Voxels farther than this outside the contract's workspace box are dropped before the estimator (counted
+    as points_outside_workspace), [0, 10]."""
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -122,6 +122,13 @@ class AdmittingEstimator(ABC):
     def on_reset(self) -> None:  # noqa: B027 - an optional hook, empty by default
         """Hook: forget estimator-specific history (e.g. a divergence window) on :meth:`reset`."""
 
+    def snapshot(self) -> object:
+        """Hook: the estimator state that :meth:`restore` rolls back to when a step raises (None: nothing)."""
+        return None
+
+    def restore(self, state: object) -> None:  # noqa: B027 - an optional hook, empty by default
+        """Hook: roll back to a :meth:`snapshot`."""
+
     def reset(self) -> None:
         """Forget the estimate: the next usable cloud initializes again."""
         self.initialized = False
@@ -144,7 +151,22 @@ class AdmittingEstimator(ABC):
         return type(self).__name__
 
     def step(self, stamp_ns: int, cloud: VoxelCloud) -> Estimate | None:
-        """Admit one frame by the shared rules, then :meth:`advance` the estimate."""
+        """Admit one frame by the shared rules, then :meth:`advance` the estimate.
+
+        A step is all or nothing: if anything raises, the admission state and the estimator's own state
+        (:meth:`snapshot`) are rolled back before the exception propagates, so a caller that survives the error
+        keeps an uncorrupted filter.
+        """
+        saved = (self.last_stamp, self.initialized, self.snapshot() if self.initialized else None)
+        try:
+            return self._step(stamp_ns, cloud)
+        except BaseException:
+            self.last_stamp, self.initialized, state = saved
+            if state is not None:
+                self.restore(state)
+            raise
+
+    def _step(self, stamp_ns: int, cloud: VoxelCloud) -> Estimate | None:
         t0 = time.perf_counter()
         self.counters.frames += 1
         stamp = int(stamp_ns)

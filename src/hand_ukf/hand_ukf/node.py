@@ -12,10 +12,18 @@ ranged: ``ros2 param describe``).
 The node knows one estimator seam only: ``estimator_factory(profile, config, rig)`` builds what it drives, so the
 lab's baseline node reuses this node with its own factory (and its own parameters, declared in
 :meth:`TrackerNode.declare_estimator_parameters`).
+
+Scheduling: the voxel callback only puts the newest cloud into a one-slot mailbox (:mod:`hand_msgs_py.mailbox`);
+a worker thread converts it, clips it to the workspace box (the contract's plus ``workspace_margin``) and steps the
+estimator.  A cloud still waiting when a newer one arrives is dropped and counted (``stale_dropped``): a tracker
+slower than the carver skips frames (the filter takes the longer time step) instead of queueing them.  The input
+watchdog counts from the first tick of a running clock, so a replay's /clock jumping from 0 to the bag's time is not
+taken for a lost input.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -39,13 +47,14 @@ from hand_msgs_py.convert import (
     vector_to_joint_state,
 )
 from hand_msgs_py.errors import ConversionError, HandMsgsError, ProfileError
+from hand_msgs_py.mailbox import LatestWorker
 from hand_msgs_py.profile import HandProfile, load_profile, profile_from_yaml
 from hand_msgs_py.qos import latched_qos, reliable_qos
 from hand_msgs_py.rig_assembly import CalibrationMessageError, RigAssembler
-from hand_msgs_py.rosnode import declare_config, main_of
+from hand_msgs_py.rosnode import callback_error_values, declare_config, guarded, main_of
 from hand_msgs_py.skeleton import FINGERS, JOINT_NAMES, KEYPOINT_INDEX, THUMB
 from hand_msgs_py.transforms import pose6_to_matrix
-from hand_msgs_py.voxels import VoxelCloud
+from hand_msgs_py.voxels import VoxelCloud, workspace_bounds
 
 from .config import NODE_NAME, TrackerConfig, TrackerNodeConfig
 from .errors import ConfigError, HandUkfError, ProfileSourceError
@@ -88,6 +97,7 @@ class TrackerNode(Node):
         self.estimator_factory = estimator_factory or ukf_estimator
         self.needs_rig = observation_needs_rig(self.config.observation) if needs_rig is None else bool(needs_rig)
 
+        self.errors: dict[str, int] = {}          # callback_errors.<name> (hand_msgs_py.rosnode.guarded)
         self.tracker: Estimator | None = None
         self.profile_source = ""
         self.rig: Rig | None = None
@@ -97,15 +107,25 @@ class TrackerNode(Node):
         if self.needs_rig:
             self._setup_rig()
         self.inputs_before_tracker = 0
-        self._last_input_ns = self.get_clock().now().nanoseconds
+        self.points_outside_workspace = 0
+        self.workspace = workspace_bounds(self.node_config.workspace_margin)
+        self._last_input_ns: int | None = None    # node clock at the last cloud (or the watchdog's first tick)
         self._timed_out = False
         self._last_status = "waiting for voxels"
+        self._step_lock = threading.Lock()        # the worker's step against a profile change
+        self.worker: LatestWorker[PointCloud2] = LatestWorker(
+            "tracker", guarded(self, "track", self._track, self.errors), period=1.0, on_error=self._on_worker_error)
 
         self.pub_js = self.create_publisher(JointState, contract.JOINT_STATES_TOPIC, reliable_qos())
         self.pub_pose = self.create_publisher(PoseStamped, contract.WRIST_POSE_TOPIC, reliable_qos())
         self.pub_markers = self.create_publisher(MarkerArray, contract.MARKERS_TOPIC, reliable_qos())
         self.pub_ok = self.create_publisher(Bool, TRACKING_OK_TOPIC, reliable_qos())
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, reliable_qos())
+        # subscribed before the estimator is built (seconds on a loaded machine), so the carver has matched this
+        # reader by the time a replay's first cloud comes; it waits in the reader until the node spins
+        self.sub_vox = self.create_subscription(PointCloud2, contract.VOXELS_TOPIC,
+                                                guarded(self, "voxels", self._on_voxels, self.errors),
+                                                reliable_qos(depth=5))
 
         path = self.node_config.profile
         if path:
@@ -114,11 +134,17 @@ class TrackerNode(Node):
             except ProfileError as exc:
                 raise ProfileSourceError(f"cannot load the profile named by parameter 'profile' ({path}): {exc}") \
                     from exc
-        self.sub_model = self.create_subscription(String, contract.USER_MODEL_TOPIC, self._on_model,
+        self.sub_model = self.create_subscription(String, contract.USER_MODEL_TOPIC,
+                                                  guarded(self, "user_model", self._on_model, self.errors),
                                                   latched_qos())
-        self.sub_vox = self.create_subscription(PointCloud2, contract.VOXELS_TOPIC, self._on_voxels,
-                                                reliable_qos(depth=5))
-        self.timer = self.create_timer(1.0 / self.config.frequency, self._watchdog)
+        self.timer = self.create_timer(self.config.sensor_timeout / 4.0, guarded(self, "watchdog", self._watchdog,
+                                                                                 self.errors))
+        self.worker.start()
+
+    def destroy_node(self) -> None:
+        """Stop the tracking thread, then destroy the node."""
+        self.worker.stop()
+        super().destroy_node()
 
     def declare_estimator_parameters(self) -> None:
         """Hook: declare the estimator's own parameters (runs after the tracker's, before the profile is loaded)."""
@@ -136,10 +162,12 @@ class TrackerNode(Node):
         n = self.node_config.num_cameras
         self.rig_assembler = RigAssembler(n)
         for i in range(n):
-            self._rig_subs.append(self.create_subscription(CameraInfo, contract.camera_info_topic(i),
-                                                           self._rig_cb(i, True), reliable_qos()))
-            self._rig_subs.append(self.create_subscription(TransformStamped, contract.camera_pose_topic(i),
-                                                           self._rig_cb(i, False), latched_qos()))
+            self._rig_subs.append(self.create_subscription(
+                CameraInfo, contract.camera_info_topic(i), guarded(self, "camera_info", self._rig_cb(i, True),
+                                                                   self.errors), reliable_qos()))
+            self._rig_subs.append(self.create_subscription(
+                TransformStamped, contract.camera_pose_topic(i), guarded(self, "pose", self._rig_cb(i, False),
+                                                                         self.errors), latched_qos()))
 
     def _rig_cb(self, i: int, info: bool) -> Callable[[Any], None]:
         def cb(msg: Any) -> None:
@@ -169,7 +197,9 @@ class TrackerNode(Node):
         if self.needs_rig and self.rig is None:
             self._pending_profile = (profile, source)          # built once the camera rig is complete
             return
-        self.tracker = self.estimator_factory(profile, self.config, self.rig)
+        tracker = self.estimator_factory(profile, self.config, self.rig)
+        with self._step_lock:
+            self.tracker = tracker
         self.profile_source = source
         self.get_logger().info(f"tracking with profile '{profile.name}' from {source}: {self.tracker.describe()}")
 
@@ -209,8 +239,20 @@ class TrackerNode(Node):
                 f"the cameras' camera_info and latched pose topics")
 
     def _on_voxels(self, msg: PointCloud2) -> None:
+        """Executor thread: note the arrival (watchdog) and hand the cloud to the worker (newest only)."""
         self._last_input_ns = self.get_clock().now().nanoseconds
         self._timed_out = False
+        self.worker.offer(msg)
+
+    def _on_worker_error(self, exc: BaseException) -> None:
+        self.get_logger().error(f"tracking a cloud failed: {type(exc).__name__}: {exc}", throttle_duration_sec=2.0)
+
+    def _track(self, msg: PointCloud2) -> None:
+        """Worker thread: one cloud -> clean, clip to the workspace, estimator step -> outputs."""
+        with self._step_lock:
+            self._track_locked(msg)
+
+    def _track_locked(self, msg: PointCloud2) -> None:
         tracker = self.tracker
         if tracker is None:
             self.inputs_before_tracker += 1
@@ -230,6 +272,11 @@ class TrackerNode(Node):
             self._publish_diag(None)
             return
         tracker.counters.points_dropped += dropped
+        lo, hi = self.workspace
+        c = cloud.centres
+        if len(c) and not all(lo[i] <= c[:, i].min() and c[:, i].max() <= hi[i] for i in range(3)):   # rare: clip
+            cloud, outside = cloud.within(lo, hi)
+            self.points_outside_workspace += outside
         try:
             est = tracker.step(stamp_to_ns(msg.header.stamp), cloud)
         except HandUkfError as exc:
@@ -245,7 +292,11 @@ class TrackerNode(Node):
     def _watchdog(self) -> None:
         if self.tracker is None or self._timed_out:
             return
-        if (self.get_clock().now().nanoseconds - self._last_input_ns) * 1e-9 > self.config.sensor_timeout:
+        now = self.get_clock().now().nanoseconds
+        if self._last_input_ns is None or now < self._last_input_ns:
+            self._last_input_ns = now        # the timeout counts from the first tick (or a clock that went back)
+            return
+        if (now - self._last_input_ns) * 1e-9 > self.config.sensor_timeout:
             self._timed_out = True
             self._last_status = f"no voxels for more than sensor_timeout = {self.config.sensor_timeout} s"
             self.pub_ok.publish(Bool(data=False))
@@ -304,7 +355,11 @@ class TrackerNode(Node):
                 "bad_inputs_dropped": str(c.bad_inputs if c else 0),
                 "predict_only": str(c.predict_only if c else 0),
                 "frames": str(c.frames if c else 0),
-                "inputs_dropped_before_tracker": str(self.inputs_before_tracker)}
+                "inputs_dropped_before_tracker": str(self.inputs_before_tracker),
+                "points_outside_workspace": str(self.points_outside_workspace),
+                "stale_dropped": str(self.worker.stale_dropped),
+                "busy_s": f"{self.worker.busy_s:.3f}"}
+        vals.update(callback_error_values(self.errors))
         if self.tracker is not None:
             vals.update(self.tracker.diagnostics())
         st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]

@@ -50,7 +50,7 @@ from hand_msgs_py.voxels import VoxelCloud
 
 from .config import ObservationParams
 from .errors import ObservationError
-from .kernels import capsule_distances, rasterize, trilinear
+from .kernels import bounds, capsule_distances, field_residuals, rasterize, trilinear
 from .kernels import edt as edt_grid
 from .model import HandModel, PoseBatch, SurfaceSamples, model_samples, seg_dist, soft_cap
 from .silhouette_obs import SilhouetteTerm
@@ -64,27 +64,26 @@ F64 = NDArray[np.float64]
 class DistanceField:
     """Outside distance to a voxel cloud on a regular grid (one EDT per frame), trilinear lookups."""
 
-    def __init__(self, centres: ArrayLike, voxel_size: float, cell: float, margin: float) -> None:
+    def __init__(self, centres: ArrayLike, leaf_size: float, cell: float, margin: float) -> None:
         c = np.asarray(centres, dtype=float)
         if c.ndim != 2 or c.shape[1] != 3 or len(c) == 0:
             raise ObservationError(f"voxel centres must be a non-empty (N, 3) array, got {c.shape}")
-        if not (np.isfinite(voxel_size) and voxel_size > 0):
-            raise ObservationError(f"voxel size must be > 0, got {voxel_size}")
+        if not (np.isfinite(leaf_size) and leaf_size > 0):
+            raise ObservationError(f"leaf size must be > 0, got {leaf_size}")
         self.cell = float(cell)
         pad = int(np.ceil(margin / self.cell))
-        cmin = np.array([c[:, k].min() for k in range(3)])                 # per column: faster than axis=0
-        cmax = np.array([c[:, k].max() for k in range(3)])
-        self.lo = cmin - 0.5 * voxel_size - pad * self.cell                 # cells nest on the voxel lattice
+        c = np.ascontiguousarray(c)
+        cmin, cmax = bounds(c)
+        self.lo = cmin - 0.5 * leaf_size - pad * self.cell                 # cells nest on the voxel lattice
         shape = np.floor((cmax - self.lo) / self.cell + 1e-6).astype(np.int64) + 1 + pad
         self.shape = tuple(int(v) for v in shape)
         self.hi = self.lo + np.asarray(self.shape) * self.cell
-        count = rasterize(np.ascontiguousarray(c), self.lo, self.cell, shape)
-        need = 0.5 * (self.cell / min(voxel_size, self.cell)) ** 3
+        count = rasterize(c, self.lo, self.cell, shape)
+        need = 0.5 * (self.cell / min(leaf_size, self.cell)) ** 3
         occ = (count >= need).reshape(self.shape)
         if not occ.any():
             occ = (count > 0).reshape(self.shape)
-        edt = edt_grid(~occ, self.cell)
-        self.field = np.where(occ, -0.5 * self.cell, edt - 0.5 * self.cell).astype(np.float64)
+        self.field = edt_grid(~occ, self.cell, 0.5 * self.cell)   # edt - cell/2: -cell/2 on the occupied cells
         self.occ = occ
 
     @classmethod
@@ -169,10 +168,13 @@ class ModelToVoxels:
         self.field = frame.field
 
     def residuals(self, poses: PoseBatch) -> F64:
-        """(N, P) capped outside distances of the samples."""
-        if self.field is None:
+        """(N, P) capped outside distances of the samples (one compiled pass: :func:`hand_ukf.kernels.field_residuals`,
+        the values of ``soft_cap(field.outside(samples.world(poses)), cap)``)."""
+        f = self.field
+        if f is None:
             raise ObservationError("prepare must be called before the model -> voxels residuals")
-        return soft_cap(self.field.outside(self.samples.world(poses)), self.cap)
+        return field_residuals(poses.fk.link_R, poses.fk.link_p, self.samples.link, self.samples.local, f.field, f.lo,
+                               f.hi, f.cell, self.cap)
 
     def fit_cost(self, poses: PoseBatch) -> F64:
         """Mean squared capped distance per pose."""

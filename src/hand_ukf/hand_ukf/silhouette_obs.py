@@ -13,16 +13,19 @@ pixels of a downsampled image (``width`` columns, the height scaled alike):
    predicted mean) minus the capsule's projected radius, 0 inside.
 
 Per frame (once): the hull's surface voxels (an interior voxel adds nothing to a silhouette) are projected into
-every camera in one matmul and splatted at voxel size, small holes are closed, the distance transform is computed
-(only when part 1 is on) and the coverage pixels drawn.  Per sigma-point batch: one batched projection of the
-samples and capsule ends into all cameras, one ``cv2.remap`` per camera (bilinear lookup) and one flat gather of the
+every camera and splatted at voxel size, small holes are closed, the distance transform is computed (only when part
+1 is on) and the coverage pixels drawn.  The transform covers only the silhouette's bounding box plus
+:attr:`SilhouetteTerm.dt_margin` px -- inside that window it equals the whole image's -- and a sample beyond it
+gets the window's value at the nearest window pixel plus its L1 distance to the window, as one beyond the image
+does.  Per sigma-point batch: one compiled pass (:func:`hand_ukf.kernels.silhouette_values`) projects the samples
+and capsule ends into every camera, looks the samples up bilinearly and measures the coverage pixels against their
 candidate capsules.  Distances pass a soft cap ``c tanh(d / c)``.  The tracker uses both parts by default (part 1
 needs girths that are not inflated by the hull, which hand_calib's inscribed-radius estimate gives; see the README).
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import cv2
 import numpy as np
@@ -32,13 +35,24 @@ from hand_msgs_py.camera import Intrinsics, Rig, project_camera_points
 
 from .config import ObservationParams
 from .errors import ObservationError
-from .kernels import coverage_distances
+from .kernels import nearest_capsules_2d, pixels_and_box, silhouette_values, splat_points, surface_cells
 from .model import HandModel, PoseBatch, SurfaceSamples
 
 if TYPE_CHECKING:
     from .observation import Frame
 
 F64 = NDArray[np.float64]
+
+
+class CameraArrays(NamedTuple):
+    """A rig's cameras packed for the compiled kernels: per camera (C, 22) the world -> optical rotation (row-major)
+    and translation, fx, skew, cx, fy, cy and the plumb_bob coefficients; distortion flags, image heights and
+    widths."""
+
+    packed: F64
+    distorted: NDArray[np.bool_]
+    heights: NDArray[np.int64]
+    widths: NDArray[np.int64]
 
 
 def _scaled(intr: Intrinsics, width: int) -> tuple[Intrinsics, float]:
@@ -66,14 +80,14 @@ def interior(occ: NDArray[np.bool_]) -> NDArray[np.bool_]:
     return inner
 
 
-def surface_voxels(centres: F64, voxel_size: float) -> F64:
+def surface_voxels(centres: F64, leaf_size: float) -> F64:
     """The voxels of a cloud on a regular lattice that miss at least one of their 6 face neighbours (the hull's
     surface: an interior voxel projects inside the surface's silhouette, so it adds nothing); the cloud unchanged
-    when its centres are not on one lattice of ``voxel_size``."""
+    when its centres are not on one lattice of ``leaf_size``."""
     if len(centres) < 27:
         return centres
     lo = centres.min(axis=0)
-    g = (centres - lo) / voxel_size
+    g = (centres - lo) / leaf_size
     idx = np.rint(g).astype(np.int64)
     if np.max(np.abs(g - idx)) > 0.1:
         return centres
@@ -85,34 +99,47 @@ def surface_voxels(centres: F64, voxel_size: float) -> F64:
 def grid_surface(occ: NDArray[np.bool_], lo: F64, cell: float) -> F64:
     """Centres (K, 3) of the occupied cells of a boolean grid (origin ``lo``, cubic ``cell``) that miss at least one
     of their 6 face neighbours: the grid's surface, far fewer points than the cloud it was rasterized from."""
-    return lo + (np.argwhere(occ & ~interior(occ)) + 0.5) * cell
+    return lo + (surface_cells(occ) + 0.5) * cell
 
 
-def hull_silhouettes(rig_intr: list[Intrinsics], R: F64, t: F64, centres: F64, voxel_size: float,
-                     surface: bool = False) -> list[NDArray[np.uint8]]:
+def camera_arrays(rig_intr: list[Intrinsics], R: F64, t: F64) -> CameraArrays:
+    """The cameras (intrinsics, world -> optical rotations R (C, 3, 3) and translations t (C, 3)) packed for the
+    compiled kernels."""
+    packed = np.zeros((len(rig_intr), 22))
+    for c, intr in enumerate(rig_intr):
+        k = np.asarray(intr.K, dtype=float)
+        packed[c, :9] = np.asarray(R[c], dtype=float).reshape(9)
+        packed[c, 9:12] = t[c]
+        packed[c, 12:17] = k[0, 0], k[0, 1], k[0, 2], k[1, 1], k[1, 2]
+        packed[c, 17:22] = np.asarray(intr.D, dtype=float)
+    return CameraArrays(packed, np.array([i.has_distortion for i in rig_intr], dtype=np.bool_),
+                        np.array([i.height for i in rig_intr], dtype=np.int64),
+                        np.array([i.width for i in rig_intr], dtype=np.int64))
+
+
+def hull_silhouettes(rig_intr: list[Intrinsics], R: F64, t: F64, centres: F64, leaf_size: float,
+                     surface: bool = False, cams: CameraArrays | None = None) -> list[NDArray[np.uint8]]:
     """Silhouettes (H, W) uint8 0/1 of a voxel cloud in every camera (optical-frame rotation R (C,3,3), t (C,3)):
-    every voxel centre's pixel is set, dilated to the voxel's projected size when it spans more than a pixel, and
-    small holes are closed (3x3 closing).  ``surface``: the centres are already the cloud's surface."""
-    out = []
+    every voxel centre's pixel is set (one compiled pass over all cameras, :func:`hand_ukf.kernels.splat_points`),
+    dilated to the voxel's projected size when it spans more than a pixel, and small holes are closed (3x3
+    closing).  ``surface``: the centres are already the cloud's surface; ``cams``: :func:`camera_arrays` of the
+    same cameras, when the caller keeps them."""
     centres = np.asarray(centres, dtype=float)
     if not surface:
-        centres = surface_voxels(centres, voxel_size)
-    pcs = (centres @ R.reshape(-1, 3).T + t.reshape(-1)).reshape(len(centres), len(R), 3)   # all cameras at once
+        centres = surface_voxels(centres, leaf_size)
+    cams = cams or camera_arrays(rig_intr, R, t)
+    imgs, zmin = splat_points(np.ascontiguousarray(centres.reshape(-1, 3)), cams.packed, cams.distorted,
+                              cams.heights, cams.widths)
+    out = []
+    close = np.ones((3, 3), np.uint8)
     for c, intr in enumerate(rig_intr):
-        pc = pcs[:, c]
-        front = pc[:, 2] > 1e-3
-        uv = np.rint(project_camera_points(intr, pc[front])).astype(np.int64)
-        h, w = intr.height, intr.width
-        ok = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
-        img = np.zeros((h, w), dtype=np.uint8)
-        img[uv[ok, 1], uv[ok, 0]] = 1
-        if len(pc) and front.any():
-            r_px = 0.5 * voxel_size * float(intr.K[0, 0]) / float(pc[front, 2].min())
+        img = np.ascontiguousarray(imgs[c, :intr.height, :intr.width])
+        if np.isfinite(zmin[c]):
+            r_px = 0.5 * leaf_size * float(intr.K[0, 0]) / float(zmin[c])
             k = 2 * int(np.floor(r_px)) + 1
             if k > 1:
                 img = np.asarray(cv2.dilate(img, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))), np.uint8)
-        img = np.asarray(cv2.morphologyEx(img, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)), np.uint8)
-        out.append(img)
+        out.append(np.asarray(cv2.morphologyEx(img, cv2.MORPH_CLOSE, close), np.uint8))
     return out
 
 
@@ -121,6 +148,10 @@ class SilhouetteTerm:
     samples' outside distances and the coverage pixels' distances to the projected capsules (px, capped)."""
 
     name = "silhouette"
+    dt_margin = 16
+    """px. The distance transforms cover each silhouette's bounding box plus this margin; beyond it (as beyond the
+    image) the distance to the window is added.  The sigma points' samples project within a pixel or two of the
+    box while tracking, so the window only saves the transform's time on the far background."""
 
     def __init__(self, rig: Rig, model: HandModel, link: NDArray[np.intp], local: F64, width: int = 320,
                  coverage: int = 64, k_caps: int = 3, cap_px: float = 6.0, sigma_px: float = 0.5,
@@ -153,8 +184,11 @@ class SilhouetteTerm:
         self.m = self.C * (self.n_samples + self.coverage)
         self.variance = np.full(self.m, float(sigma_px) ** 2)
         self._rng = np.random.default_rng(seed)
+        self.cams = camera_arrays(self.intr, self.R, self.t)
         self.sil: list[NDArray[np.uint8]] = []
         self._dt: NDArray[np.float32] | None = None
+        self._dt_buffer = np.zeros((self.C, self.H, self.W), dtype=np.float32)
+        self._roi = np.array([[0, 0, i.width, i.height] for i in self.intr], dtype=np.int64)
         self._pix = np.zeros((self.C, self.coverage, 2))
         self._cand = np.zeros((self.C, self.coverage, self.k), dtype=np.intp)
 
@@ -195,16 +229,6 @@ class SilhouetteTerm:
         return (uv[:, :, :s], uv[:, :, s:], self.ra * f / np.maximum(z[:, :, :s], 1e-3),
                 self.rb * f / np.maximum(z[:, :, s:], 1e-3))
 
-    @staticmethod
-    def _seg2d(p: F64, a: F64, b: F64, ra: F64, rb: F64) -> F64:
-        """2D distance from points p to tapered segments (a, b, ra, rb) minus the radius, 0 inside; broadcasting
-        (u and v kept apart: numpy reductions over a last axis of 2 are slow)."""
-        abx, aby = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
-        wx, wy = p[..., 0] - a[..., 0], p[..., 1] - a[..., 1]
-        t = np.clip((wx * abx + wy * aby) / np.maximum(abx * abx + aby * aby, 1e-9), 0.0, 1.0)
-        dx, dy = wx - t * abx, wy - t * aby
-        return np.maximum(np.sqrt(dx * dx + dy * dy) - (ra + t * (rb - ra)), 0.0)
-
     # ------------------------------------------------------------------ per frame
     def prepare(self, frame: Frame) -> None:
         """This frame's silhouettes (from the grid surface cells of the distance field with ``source="grid"``,
@@ -213,7 +237,7 @@ class SilhouetteTerm:
         grid = (frame.field.occ, frame.field.lo, frame.field.cell) if self.source == "grid" else None
         self.set_frame(frame.cloud.centres, frame.cloud.leaf_size, frame.mean.a, frame.mean.b, grid)
 
-    def set_frame(self, centres: F64, voxel_size: float, a_mean: F64, b_mean: F64,
+    def set_frame(self, centres: F64, leaf_size: float, a_mean: F64, b_mean: F64,
                   grid: tuple[NDArray[np.bool_], F64, float] | None = None) -> None:
         """Silhouettes, distance transforms and coverage pixels of this frame; the coverage pixels' candidate
         capsules are taken from the capsule ends (1, S, 3) at the predicted mean.  ``grid`` (occupancy, origin,
@@ -222,19 +246,20 @@ class SilhouetteTerm:
         if c.ndim != 2 or c.shape[1] != 3 or len(c) == 0:
             raise ObservationError(f"voxel centres must be a non-empty (N, 3) array, got {c.shape}")
         if grid is not None:
-            self.sil = hull_silhouettes(self.intr, self.R, self.t, grid_surface(*grid), grid[2], surface=True)
+            self.sil = hull_silhouettes(self.intr, self.R, self.t, grid_surface(*grid), grid[2], surface=True,
+                                        cams=self.cams)
         else:
-            self.sil = hull_silhouettes(self.intr, self.R, self.t, c, voxel_size)
+            self.sil = hull_silhouettes(self.intr, self.R, self.t, c, leaf_size, cams=self.cams)
+        found = [pixels_and_box(s) for s in self.sil]           # (flat indices of the pixels, bounding box)
         if self.n_samples:                                   # the model -> silhouette part needs the distances
-            dt = np.full((self.C, self.H, self.W), self.cap * 10, dtype=np.float32)   # pad: far outside
-            for i, s in enumerate(self.sil):
-                h, w = s.shape
-                dt[i, :h, :w] = cv2.distanceTransform((s == 0).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
-            self._dt = dt
+            for i, (s, (_, box)) in enumerate(zip(self.sil, found)):
+                u0, v0, w, h = self._roi[i] = self._window(s.shape, box)
+                self._dt_buffer[i, :h, :w] = cv2.distanceTransform(s[v0:v0 + h, u0:u0 + w] ^ 1, cv2.DIST_L2,
+                                                                   cv2.DIST_MASK_5)
+            self._dt = self._dt_buffer
         if self.coverage:
             pix = np.zeros((self.C, self.coverage, 2))
-            for i, s in enumerate(self.sil):
-                on = np.flatnonzero(s)
+            for i, (s, (on, _)) in enumerate(zip(self.sil, found)):
                 if len(on) == 0:
                     pix[i] = -1e4                                    # nothing to cover: far off, value capped
                     continue
@@ -242,49 +267,42 @@ class SilhouetteTerm:
                 pix[i, :, 0], pix[i, :, 1] = sel % s.shape[1], sel // s.shape[1]
             self._pix = pix
             uva, uvb, pra, prb = self._capsules_2d(a_mean, b_mean)      # (C, 1, S, ...)
-            d = self._seg2d(pix[:, :, None, :], uva[:, 0, None], uvb[:, 0, None], pra[:, 0, None], prb[:, 0, None])
-            self._cand = np.ascontiguousarray(np.argpartition(d, self.k - 1, axis=2)[:, :, :self.k])  # (C, K, k)
+            caps = np.concatenate([uva[:, 0], uvb[:, 0], pra[:, 0, :, None], prb[:, 0, :, None]], axis=2)
+            self._cand = nearest_capsules_2d(pix, np.ascontiguousarray(caps), self.k)     # (C, K, k)
 
-    def _lookup(self, uv: F64) -> F64:
-        """Bilinear outside distance (px) of (C, N, P, 2) pixels (one cv2.remap per camera); beyond the image the
-        distance to it is added."""
-        if self._dt is None:
-            raise ObservationError("set_frame must be called before the silhouette lookup")
-        u = np.clip(uv[..., 0], 0.0, self.W - 1.0).astype(np.float32)
-        v = np.clip(uv[..., 1], 0.0, self.H - 1.0).astype(np.float32)
-        beyond = np.abs(uv[..., 0] - u) + np.abs(uv[..., 1] - v)
-        d = np.stack([cv2.remap(self._dt[c], u[c], v[c], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-                      for c in range(self.C)])
-        return d + beyond
+    def _window(self, shape: tuple[int, ...], box: NDArray[np.int64]) -> tuple[int, int, int, int]:
+        """The distance-transform window [u0, v0, width, height] of a silhouette of ``shape`` (H, W) with pixel
+        bounding box ``box`` [u0, v0, u1, v1]: the box plus ``dt_margin`` px, inside the image (the whole image
+        when the silhouette is empty).  The transform on the window equals the whole image's inside it (a shortest
+        path to the nearest silhouette pixel stays in the box spanned by the two, so inside the window)."""
+        h, w = shape
+        if box[2] < 0:
+            return 0, 0, w, h
+        m = self.dt_margin
+        u0, v0 = max(int(box[0]) - m, 0), max(int(box[1]) - m, 0)
+        return u0, v0, min(int(box[2]) + m + 1, w) - u0, min(int(box[3]) + m + 1, h) - v0
 
-    def values(self, pts: F64, a: F64, b: F64, all_caps: bool = False) -> F64:
-        """(N, n_samples, 3) model samples and capsule ends (N, S, 3) -> (N, m) capped px: per camera the
-        samples' outside distances, then the coverage distances (against every capsule with ``all_caps``, for
-        poses far from the predicted mean such as the initialization's candidates)."""
-        n = a.shape[0]
-        if pts.shape[:2] != (n, self.n_samples):
-            raise ObservationError(f"expected ({n}, {self.n_samples}) model samples, got {pts.shape[:2]}")
-        out = [np.zeros((n, 0))]
-        if self.n_samples:
-            uv, _ = self.project(pts)
-            out.append(self._lookup(uv).transpose(1, 0, 2).reshape(n, -1))            # (N, C * P)
-        if self.coverage:
-            uva, uvb, pra, prb = self._capsules_2d(a, b)                            # (C, N, S, ...)
-            caps = np.concatenate([uva, uvb, pra[..., None], prb[..., None]], axis=3)   # (C, N, S, 6)
-            cand = self._cand
-            if all_caps:
-                cand = np.ascontiguousarray(np.broadcast_to(np.arange(caps.shape[2]),
-                                                            (self.C, self.coverage, caps.shape[2])))
-            out.append(coverage_distances(self._pix, caps, cand))
-        v = np.concatenate(out, axis=1)
-        return self.cap * np.tanh(v / self.cap)
+    def values(self, poses: PoseBatch, all_caps: bool = False) -> F64:
+        """(N, m) capped px of the N poses (one compiled pass, :func:`hand_ukf.kernels.silhouette_values`): per
+        camera the samples' bilinear outside distances (beyond the camera's window the L1 distance to it added),
+        then the coverage distances (against every capsule with ``all_caps``, for poses far from the predicted mean
+        such as the initialization's candidates)."""
+        if self._dt is None and self.n_samples:
+            raise ObservationError("set_frame must be called before the silhouette values")
+        cand = self._cand
+        if all_caps and self.coverage:
+            n_caps = poses.a.shape[1]
+            cand = np.ascontiguousarray(np.broadcast_to(np.arange(n_caps), (self.C, self.coverage, n_caps)))
+        cams = self.cams
+        return silhouette_values(poses.fk.link_R, poses.fk.link_p, self.link, self.local, poses.a, poses.b,
+                                 self.ra, self.rb, cams.packed, cams.distorted, self._dt_buffer, self._roi,
+                                 self._pix, cand, self.cap)
 
     def residuals(self, poses: PoseBatch) -> F64:
         """(N, m) capped px: per camera the samples' outside distances, then the coverage distances."""
-        return self.values(poses.fk.points_on_links(self.link, self.local), poses.a, poses.b)
+        return self.values(poses)
 
     def fit_cost(self, poses: PoseBatch) -> F64:
         """Mean squared distance per pose against every capsule, in the model term's units (``cost_scale``)."""
-        ds = self.values(poses.fk.points_on_links(self.link, self.local), poses.a, poses.b, all_caps=True)
-        ds = ds * self.cost_scale
+        ds = self.values(poses, all_caps=True) * self.cost_scale
         return np.mean(ds * ds, axis=1)

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hand_msgs_py.camera import Rig
+from hand_msgs_py.contract import WORKSPACE_CENTRE, WORKSPACE_SIZE
 from hand_msgs_py.profile import HandProfile
 from hand_msgs_py.voxels import VoxelCloud
 
@@ -53,6 +54,7 @@ class Tracker(AdmittingEstimator):
                        obs_dims=self.layout.k, constrain_x=self.layout.stop_at_limits)
         self.P0 = self._diag3(self.cfg.p0_translation, self.cfg.p0_rotation, self.cfg.p0_joints)
         self._nis: deque[float] = deque(maxlen=self.cfg.nis_window)
+        self.implausible_clouds = 0
 
     # ------------------------------------------------------------------ set-up helpers
     def _part_of(self, name: str, tr: tuple[float, ...], rot: tuple[float, ...],
@@ -79,7 +81,7 @@ class Tracker(AdmittingEstimator):
 
     def diagnostics(self) -> dict[str, str]:
         """The UKF's covariance repairs (eigenvalue floors after a failed factorization)."""
-        return {"covariance_repairs": str(self.ukf.repairs)}
+        return {"covariance_repairs": str(self.ukf.repairs), "implausible_clouds": str(self.implausible_clouds)}
 
     def on_reset(self) -> None:
         """Forget the divergence window."""
@@ -107,8 +109,39 @@ class Tracker(AdmittingEstimator):
         return Estimate(stamp, q, dq, w, dw, ok, status, float(nis) if np.isfinite(nis) else -1.0,
                         float(np.trace(self.ukf.P)), 1e3 * (time.perf_counter() - t0), self.counters.resets, kp)
 
+    def snapshot(self) -> object:
+        """The filter state a failed step is rolled back to (mean, covariance, base wrist, NIS window)."""
+        return (self.ukf.x.copy(), self.ukf.P.copy(), self.obs.base_wrist.copy(), list(self._nis))
+
+    def restore(self, state: object) -> None:
+        """Roll back to a :meth:`snapshot`."""
+        assert isinstance(state, tuple) and len(state) == 4
+        x, P, base, nis = state
+        self.ukf.x, self.ukf.P, self.obs.base_wrist = np.asarray(x), np.asarray(P), np.asarray(base)
+        self._nis.clear()
+        self._nis.extend(nis)
+
+    def implausible(self, cloud: VoxelCloud) -> str:
+        """Why ``cloud`` cannot be a hand in view ("" when it can): too few voxels, or far too much volume."""
+        if len(cloud) < self.cfg.min_update_voxels:
+            return f"{len(cloud)} voxels (< min_update_voxels = {self.cfg.min_update_voxels})"
+        if cloud.volume() > self.cfg.max_cloud_volume:
+            return (f"{cloud.volume() * 1e3:.2f} litres carved "
+                    f"(> max_cloud_volume = {self.cfg.max_cloud_volume * 1e3:g})")
+        return ""
+
+    def in_workspace(self, wrist: F64) -> bool:
+        """True when the wrist position is inside the contract's workspace box grown by ``wrist_workspace_margin``."""
+        c = np.asarray(WORKSPACE_CENTRE, dtype=float)
+        half = 0.5 * np.asarray(WORKSPACE_SIZE, dtype=float) + self.cfg.wrist_workspace_margin
+        return bool(np.all(np.abs(np.asarray(wrist[:3], dtype=float) - c) <= half))
+
     def advance(self, cloud: VoxelCloud, stamp_ns: int, dt: float, t0: float) -> Estimate | None:
-        """Predict ``dt`` s, then update on ``cloud`` (predict only when it is empty)."""
+        """Predict ``dt`` s, then update on ``cloud``.
+
+        An empty or implausible cloud (:meth:`implausible`) is used for prediction only; an estimate whose wrist has
+        left the workspace re-initializes instead of being published.
+        """
         try:
             if dt > 0:
                 F, Q = self._noise(dt)
@@ -116,6 +149,11 @@ class Tracker(AdmittingEstimator):
             if len(cloud) == 0:
                 self.counters.predict_only += 1
                 return self._estimate(stamp_ns, False, "predict_only_empty_cloud", -1.0, t0)
+            why = self.implausible(cloud)
+            if why:
+                self.counters.predict_only += 1
+                self.implausible_clouds += 1
+                return self._estimate(stamp_ns, False, f"predict_only_implausible_cloud: {why}", -1.0, t0)
             self.obs.prepare(cloud, self.ukf.x)
             res = self.ukf.update(self.obs.z, self.obs.R, self.obs.hx)
         except NumericalError:
@@ -123,6 +161,12 @@ class Tracker(AdmittingEstimator):
                 return None
             return self._estimate(stamp_ns, False, "reinitialized_numerical", -1.0, t0)
         self.counters.updates += 1
+        _, wrist = self.layout.to_pose(self.ukf.x, self.obs.base_wrist)
+        if not self.in_workspace(wrist):
+            if self.reinitialize(cloud, stamp_ns, "left_workspace"):
+                return self._estimate(stamp_ns, False, "reinitialized_left_workspace", -1.0, t0)
+            self.initialized = False
+            return None
         nis = res.nis / res.m
         self._nis.append(nis)
         if len(self._nis) == self._nis.maxlen and float(np.mean(self._nis)) > self.cfg.nis_threshold:

@@ -12,10 +12,12 @@
   ``repair`` a failed factorization floors the eigenvalues (of P, or of an indefinite innovation covariance S) and is
   counted in ``repairs``; without it, or when the repair fails too, or on a non-finite state, :class:`NumericalError`
   is raised, which the tracker answers by re-initializing and reporting a reset.
-* With a diagonal R and more measurements than sigma points, the update uses the Woodbury identity: with
-  D = (Y - y)^T (m x N), C = diag(Wc), G = D^T R^-1 D, M = (I + C G)^-1 C = (C^-1 + G)^-1 (N x N):
-  K = X M D^T R^-1, K S K^T = X C G M X^T and the NIS is nu^T R^-1 nu - b^T M b with b = D^T R^-1 nu, so only an
-  N x N system is solved instead of the m x m innovation covariance, and the gain is applied as X (M b) without
+* With a diagonal R and more measurements than sigma points, the update uses the Woodbury identity on the D
+  distinct measurement rows (see ``obs_dims``): with dZ = (Y_d - y)^T (m x D), C_d = diag of the weights Wc summed
+  per row, X_d = the weighted state offsets summed per row (n x D), G = dZ^T R^-1 dZ and b = dZ^T R^-1 nu (D x D,
+  D): S^-1 = R^-1 - R^-1 dZ (C_d^-1 + G)^-1 dZ^T R^-1, so K nu = X_d (I + G C_d)^-1 b,
+  K S K^T = X_d G (I + C_d G)^-1 X_d^T and the NIS is nu^T R^-1 nu - b^T C_d (I + G C_d)^-1 b.  Only a D x D
+  system is solved (not the m x m innovation covariance, nor one per sigma point), and the gain is applied without
   forming the n x m matrix K.
 * ``obs_dims = k``: the measurement depends only on the first k state components (the tracker's positions; its
   velocities and accelerations enter h not at all).  With the upper Cholesky rows as sigma offsets, the rows k..n-1
@@ -33,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import NumericalError, ObservationError
+from .kernels import whitened_deviations
 from .sigma import MerweSigmaPoints
 
 F64 = NDArray[np.float64]
@@ -167,6 +170,13 @@ class UKF:
         self.hx_evaluations += len(distinct)
         return y, rep
 
+    @staticmethod
+    def _merge(rep: NDArray[np.intp], rows: int) -> F64:
+        """(N, D) 0/1 matrix E with E[i, rep[i]] = 1: sums the sigma points that share a measurement row."""
+        e = np.zeros((len(rep), rows))
+        e[np.arange(len(rep)), rep] = 1.0
+        return e
+
     def update(self, z: ArrayLike, R: ArrayLike, hx: Callable[[F64], F64], woodbury: bool | None = None
                ) -> UpdateResult:
         """Measurement update with ``z`` (m,), noise ``R`` ((m,) diagonal variances or (m, m)) and ``hx``.
@@ -180,38 +190,45 @@ class UKF:
             raise ObservationError(f"R must be ({m},) or ({m}, {m}) for {m} measurements, got {R.shape}")
         sig = self.sigma_points()
         y, rep = self._measure(sig, hx, m)
-        n_sig = sig.shape[0]
+        n_sig, rows = sig.shape[0], len(y)
         wm, wc = self.points.Wm, self.points.Wc
-        wm_d = np.bincount(rep, wm, minlength=len(y))
-        wc_d = np.bincount(rep, wc, minlength=len(y))
-        zp = self.z_mean_fn(y, wm_d.astype(np.float64, copy=False))
-        dz = self.residual_z(y, zp)                        # (D, m): one row per distinct measurement
+        wm_d = np.bincount(rep, wm, minlength=rows).astype(np.float64, copy=False)
+        wc_d = np.bincount(rep, wc, minlength=rows).astype(np.float64, copy=False)
         dx = self.residual_x(sig, self.x)                  # (N, n)
-        nu = self.residual_z(z, zp)
+        Xd = (dx.T * wc) @ self._merge(rep, rows)          # (n, D): weighted state offsets summed per row
         diag = R.ndim == 1
         use_w = (diag and m > n_sig) if woodbury is None else (woodbury and diag)
         dx_gain = None
         if use_w:
-            rinv = 1.0 / R
-            dr = dz * rinv                                 # rows: D^T R^-1 (D, m)
-            G = (dr @ dz.T)[np.ix_(rep, rep)]              # (N, N)
-            Cg = wc[:, None] * G
-            try:
-                M = np.linalg.solve(np.eye(n_sig) + Cg, np.diag(wc))
-            except np.linalg.LinAlgError:
-                M = None
-            if M is not None and np.all(np.isfinite(M)):
-                M = 0.5 * (M + M.T)
-                b = (dr @ nu)[rep]                         # D^T R^-1 nu (N,)
-                Mb = M @ b
-                dx_gain = dx.T @ Mb                        # K nu without forming the n x m gain
-                P_new = self.P - dx.T @ ((Cg @ M) @ dx)
-                nis = float(nu @ (rinv * nu) - b @ Mb)
+            sr = np.sqrt(1.0 / R)                          # R^-1/2
+            if self.z_mean_fn is _mean and self.residual_z is _subtract:
+                zp, dh = whitened_deviations(y, wm_d, sr)  # one compiled pass instead of three over (D, m)
             else:
-                use_w = False                              # singular N x N system: take the dense path
+                zp = self.z_mean_fn(y, wm_d)
+                dh = self.residual_z(y, zp) * sr
+            nu_h = sr * self.residual_z(z, zp)
+            G = dh @ dh.T                                  # dZ^T R^-1 dZ (D, D), a symmetric rank-m product
+            b = dh @ nu_h                                  # dZ^T R^-1 nu (D,)
+            A = np.eye(rows) + G * wc_d                    # I + G C_d (C_d = diag of the summed weights)
+            try:
+                sol = np.linalg.solve(A, np.concatenate([G, b[:, None]], axis=1))
+            except np.linalg.LinAlgError:
+                sol = None
+            if sol is not None and np.all(np.isfinite(sol)):
+                H = 0.5 * (sol[:, :-1] + sol[:, :-1].T)    # G (I + C_d G)^-1, symmetric
+                g = sol[:, -1]                             # (I + G C_d)^-1 b
+                dx_gain = Xd @ g                           # K nu without forming the n x m gain
+                P_new = self.P - Xd @ H @ Xd.T
+                nis = float(nu_h @ nu_h - (wc_d * b) @ g)
+            else:
+                use_w = False                              # singular D x D system: take the dense path
+        else:
+            zp = self.z_mean_fn(y, wm_d)
         if dx_gain is None:
+            dz = self.residual_z(y, zp)                    # (D, m): one row per distinct measurement
+            nu = self.residual_z(z, zp)
             S = (dz.T * wc_d) @ dz + (np.diag(R) if diag else R)
-            Pxz = (dx.T * wc) @ dz[rep]
+            Pxz = Xd @ dz
             try:
                 cf = np.linalg.cholesky(S)
             except np.linalg.LinAlgError as exc:

@@ -203,9 +203,9 @@ class VirtualForceFitter:
         q, w = self.layout.to_pose(self._state(np.atleast_2d(pos)), self.base_wrist)
         return self.kin.fk(q, w).points_on_links(self.s_link, self.s_local)
 
-    def set_frame(self, centres: ArrayLike, voxel_size: float) -> None:
+    def set_frame(self, centres: ArrayLike, leaf_size: float) -> None:
         """Build the frame's distance field (one EDT)."""
-        self.field = DistanceField(np.asarray(centres, dtype=float), voxel_size, max(self.grid_cell, voxel_size),
+        self.field = DistanceField(np.asarray(centres, dtype=float), leaf_size, max(self.grid_cell, leaf_size),
                                    self.grid_margin)
         self._h = 0.5 * self.field.cell
 

@@ -42,7 +42,7 @@ def ellipsoid_of_link(profile: HandProfile, link: str) -> tuple[NDArray[np.float
     return np.array([length / 2.0, 0.0, 0.0]), np.array([length / 2.0 + 0.3 * r, r, r])
 
 
-def quadric_surface(profile: HandProfile, points_per_link: int = POINTS_PER_LINK, voxel_size: float = 0.002
+def quadric_surface(profile: HandProfile, points_per_link: int = POINTS_PER_LINK, leaf_size: float = 0.002
                     ) -> SurfaceModel:
     """Sample every link's ellipsoid at fixed surface points in link frames (metacarpals lie inside the palm)."""
     unit = fibonacci_sphere(points_per_link)
@@ -55,7 +55,7 @@ def quadric_surface(profile: HandProfile, points_per_link: int = POINTS_PER_LINK
         u = unit if n == points_per_link else fibonacci_sphere(n)
         pts.append(centre + u * axes)
         ids.append(np.full(n, LINK_INDEX[link]))
-    return SurfaceModel(np.concatenate(pts), np.concatenate(ids), voxel_size)
+    return SurfaceModel(np.concatenate(pts), np.concatenate(ids), leaf_size)
 
 
 def generic_profile() -> HandProfile:

@@ -53,14 +53,14 @@ USERS = ("user1", "user2", "user3", "child")
 SEGMENTS = ("CM-MCP", "MCP-PIP", "PIP-DIP", "DIP-tip")
 
 
-def splat(cam: Camera, pts: np.ndarray, voxel_size: float) -> np.ndarray:
+def splat(cam: Camera, pts: np.ndarray, leaf_size: float) -> np.ndarray:
     """Binary image of points projected into ``cam``, each a square of its projected voxel size."""
     w, h = cam.intrinsics.width, cam.intrinsics.height
     uv, depth = cam.project(pts)
     ok = depth > 1e-3
     uv, depth = uv[ok], depth[ok]
     f = float(cam.intrinsics.K[0, 0])
-    half = 0.5 * f * voxel_size / depth
+    half = 0.5 * f * leaf_size / depth
     img = np.zeros((h, w), dtype=bool)
     r = int(math.ceil(half.max())) if len(half) else 0
     for dx in range(-r, r + 1):
@@ -87,7 +87,7 @@ def silhouette_scores(profile: HandProfile, true_profile: HandProfile, motion: M
         sils = ren.render(hand_primitives(true_profile, motion.q[k], motion.wrist[k]))
         for cam, sil in zip(rig.cameras, sils):
             actual = sil > 0
-            model = splat(cam, pts_all[j], surface.voxel_size)
+            model = splat(cam, pts_all[j], surface.leaf_size)
             area = max(int(actual.sum()), 1)
             ands.append(100.0 * np.count_nonzero(model & actual) / area)
             xors.append(50.0 * np.count_nonzero(model ^ actual) / area)

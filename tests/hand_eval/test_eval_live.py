@@ -1,0 +1,107 @@
+"""Faults of a live graph: the real carver -> tracker -> retargeter processes fed by a sample bag at its own 30 Hz
+with live stamps (every set stamped with the wall clock when sent, no /clock), as from cameras.  The 4-camera bag
+keeps the graph within what a shared 2-core machine gives it; the scheduling is the same as with 8 cameras.
+
+* a burst (the player stalls 2 s, then sends the 60 sets that fell due at once) does not leave latency raised once
+  it has been worked off: each stage works on its newest input and drops the stale ones (counted) instead of
+  queueing them;
+* a tracker that dies under ``--on-exit-node tracker=restart`` is restarted and the robot gets commands again within
+  3 s.
+
+(A camera that stops is covered by the carver and tracker node tests: the carver names it in /diagnostics, the
+tracker reports tracking_ok = false and the retargeter holds.)  The machine may be shared: thresholds compare a
+run with itself rather than with absolute figures.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import signal
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hand_eval.collect import read_input
+from hand_eval.launcher import DEFAULT_GRAPH, graph_specs
+from hand_eval.metrics import causal_chain
+from hand_eval.player import PlayerConfig
+from hand_eval.session import PROBES, ReplaySession, apply_overrides, replay_overrides
+
+REPO = Path(__file__).resolve().parents[2]
+BAG = REPO / "bags" / "user1_motion_a_4cam"
+
+pytestmark = [pytest.mark.replay, pytest.mark.node, pytest.mark.slow,
+              pytest.mark.skipif(not BAG.is_dir(), reason="sample bags not generated (make bags)")]
+
+
+def _live_session(cfg: PlayerConfig, log: io.StringIO, on_exit_node: dict[str, str] | None = None,
+                  **kw: object) -> ReplaySession:
+    inp = read_input(BAG)
+    specs = graph_specs(DEFAULT_GRAPH, on_exit_node=on_exit_node)
+    sets = replay_overrides(DEFAULT_GRAPH, inp.n_cameras, inp.rig, Path(tempfile.mkdtemp(prefix="h8_live_")),
+                            watchdog_off=False)
+    apply_overrides(specs, sets + ["tracker.profile=user1", "retargeter.profile=user1"])
+    return ReplaySession(BAG, specs, cfg, log, where=lambda: "log:\n" + log.getvalue()[-3000:],
+                         startup_timeout=90.0, shutdown_timeout=3.0, settle_s=0.5, drain_s=1.0,
+                         ack_joint_states=False, diagnostics=True, **kw)  # type: ignore[arg-type]
+
+
+def _answered(res, stage: int = -1) -> tuple[dict[int, float], dict[int, float]]:
+    """(stamp -> arrival) of the sets answered by the tracker's joint states (``stage`` 0) or by the command they
+    caused (-1), and stamp -> when the set was sent."""
+    chain = causal_chain([res.arrivals[t] for t, _ in PROBES[1:]])
+    return chain[stage], res.stats.sent_wall
+
+
+def test_a_burst_does_not_leave_latency_raised() -> None:
+    log = io.StringIO()
+    cfg = PlayerConfig(rate=1.0, live_stamps=True, clock=False, pause_at_s=1.5, pause_s=2.0)
+    res = _live_session(cfg, log).run()
+    final, sent = _answered(res, 0)       # capture -> estimate: the retargeter's 250 ms freshness rule aside
+    order = sorted(sent, key=sent.get)
+    times = np.array([sent[s] for s in order])
+    gaps = np.diff(times)
+    k = int(np.argmax(gaps))
+    assert gaps[k] > 1.5, "the player did not stall"
+    burst_end = times[min(k + 60, len(times) - 1)]      # the 60 overdue sets go out as fast as DDS takes them
+    assert burst_end - times[k + 1] < 1.5, "no burst after the stall"
+    before = [1e3 * (final[s] - sent[s]) for s in order if s in final and sent[s] < times[k]]
+    after = [1e3 * (final[s] - sent[s]) for s in order if s in final and sent[s] > burst_end + 0.5]
+    assert len(before) >= 3 and len(after) >= 5, (len(before), len(after), log.getvalue()[-2000:])
+    assert np.median(after) <= 1.5 * np.median(before) + 60.0, (np.median(before), np.median(after))
+    assert max(after) < 1000.0                          # no backlog: the burst was dropped, not queued
+    carver = res.diagnostics["hand_carver: carver"][-1][1]
+    assert int(carver["stale_dropped"]) >= 20           # the burst's stale sets were dropped and counted
+
+
+def test_tracker_restart_resumes_commands_within_3_s() -> None:
+    log = io.StringIO()
+    cfg = PlayerConfig(rate=1.0, loop=True, live_stamps=True, clock=False)
+    session = _live_session(cfg, log, on_exit_node={"tracker": "restart"}, stop_after_s=16.0)
+    killed: list[float] = []
+    sets = [0]
+
+    def fault(frame) -> None:
+        """At the 150th set (5 s into the play) kill the tracker as a crash would."""
+        la = session.launcher
+        sets[0] += frame.is_set
+        if not killed and sets[0] >= 150 and la is not None:
+            pid = la.pids().get("tracker")
+            if pid is not None:
+                killed.append(time.time())
+                os.kill(pid, signal.SIGKILL)
+
+    session.progress = fault
+    res = session.run()
+    assert killed, "the tracker was never killed"
+    assert res.restarts.get("tracker") == 1, log.getvalue()[-3000:]
+    final, _ = _answered(res)
+    t_kill = killed[0]
+    assert any(t < t_kill for t in final.values()), "no command before the kill"
+    after = sorted(t for t in final.values() if t > t_kill + 0.3)
+    assert after, "no command after the tracker restarted: " + log.getvalue()[-3000:]
+    assert after[0] - t_kill <= 3.0, f"first command {after[0] - t_kill:.2f} s after the kill"
