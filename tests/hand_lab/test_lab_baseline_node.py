@@ -4,6 +4,7 @@ BaselineConfig (``estimator``, ``model``, ``force.*``), the generic model withou
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -49,6 +50,9 @@ def test_force_on_the_generic_model_needs_no_profile_or_rig(rclpy_context) -> No
         assert all(node.has_parameter(p.name) for p in node_params())     # what the params file documents
         assert "(0, 0.2]" in node.describe_parameter("force.delta_alpha").description
         node._on_voxels(_cloud_msg(1_000_000_000))
+        end = time.monotonic() + 20.0                               # the node's worker thread steps it
+        while node.tracker.last is None and time.monotonic() < end:
+            time.sleep(0.01)
         assert node.tracker.last is not None and node.tracker.last.ok
     finally:
         node.destroy_node()

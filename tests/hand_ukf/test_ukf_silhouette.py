@@ -3,6 +3,8 @@ the true pose and grows when a finger moves away, and ``observation: silhouette`
 
 from __future__ import annotations
 
+import time
+
 import cv2
 import numpy as np
 import pytest
@@ -200,6 +202,9 @@ def test_ukf_silhouette_node_rig_file_and_topics(rclpy_context, tmp_path) -> Non
         node.wait_for_profile(ex)                                # profile known, rig missing: waits, does not fail
         assert node.tracker is None and "cam0 camera_info" in node._last_status
         node._on_voxels(voxels_to_pointcloud2(np.zeros((300, 3)), 0.002, contract.WORLD_FRAME, 1))
+        end = time.monotonic() + 10.0                               # the node's worker thread takes it
+        while node.inputs_before_tracker == 0 and time.monotonic() < end:
+            time.sleep(0.01)
         assert node.inputs_before_tracker == 1
         for i, cam in enumerate(RIG.cameras):
             pose[i].publish(matrix_to_transform_stamped(cam.T_world_cam, contract.WORLD_FRAME, cam.frame_id))
