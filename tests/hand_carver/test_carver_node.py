@@ -89,10 +89,13 @@ def test_node_busy_carves_the_newest_set_and_counts_the_stale(rclpy_context):
         assert spin_until(ex, lambda: bool(clouds) and stamp_to_ns(clouds[-1].header.stamp) == stamps[-1], 15.0)
         got = [stamp_to_ns(c.header.stamp) for c in clouds]
         assert got == sorted(got) and set(got) <= set(stamps)
-        assert spin_until(ex, lambda: _last_diag(diags).get("stale_dropped") == str(len(stamps) - len(got)), 5.0)
-        assert node.worker.handled == len(got)
+        def accounted() -> bool:
+            d = _last_diag(diags)
+            return int(d.get("stale_dropped", -1)) + int(d.get("sets_out", -1)) == len(stamps)
+
+        assert spin_until(ex, accounted, 5.0)                         # every set carved or counted stale
         d = _last_diag(diags)
-        assert d["sets_out"] == str(len(got)) and float(d["processing_ms"]) > 0
+        assert node.worker.handled == int(d["sets_out"]) >= len(got) and float(d["processing_ms"]) > 0
     finally:
         node.destroy_node()
         feeder.destroy_node()

@@ -1,6 +1,7 @@
-"""Faults of a live graph: the real carver -> tracker -> retargeter processes fed by a sample bag at its own 30 Hz
-with live stamps (every set stamped with the wall clock when sent, no /clock), as from cameras.  The 4-camera bag
-keeps the graph within what a shared 2-core machine gives it; the scheduling is the same as with 8 cameras.
+"""Faults of a live graph: the real carver -> tracker -> retargeter processes fed by the 8-camera sample bag at its
+own 30 Hz with live stamps (every set stamped with the wall clock when sent, no /clock), as from cameras.  The
+frames travel compressed (run-length mono8, ``carver image_transport:=compressed``), which keeps the graph within
+what a shared 2-core machine gives it; the scheduling is the same with raw frames.
 
 * a burst (the player stalls 2 s, then sends the 60 sets that fell due at once) does not leave latency raised once
   it has been worked off: each stage works on its newest input and drops the stale ones (counted) instead of
@@ -32,20 +33,29 @@ from hand_eval.player import PlayerConfig
 from hand_eval.session import PROBES, ReplaySession, apply_overrides, replay_overrides
 
 REPO = Path(__file__).resolve().parents[2]
-BAG = REPO / "bags" / "user1_motion_a_4cam"
+BAG = REPO / "bags" / "user1_motion_a"
 
 pytestmark = [pytest.mark.replay, pytest.mark.node, pytest.mark.slow,
               pytest.mark.skipif(not BAG.is_dir(), reason="sample bags not generated (make bags)")]
 
 
-def _live_session(cfg: PlayerConfig, log: io.StringIO, on_exit_node: dict[str, str] | None = None,
+@pytest.fixture(scope="module")
+def rle_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The sample bag with its frames as run-length CompressedImages (what a camera-side extractor sends)."""
+    from hand_lab.bench.graph import compressed_bag
+
+    return compressed_bag(BAG, tmp_path_factory.mktemp("live") / "bag", "rle")
+
+
+def _live_session(bag: Path, cfg: PlayerConfig, log: io.StringIO, on_exit_node: dict[str, str] | None = None,
                   **kw: object) -> ReplaySession:
     inp = read_input(BAG)
     specs = graph_specs(DEFAULT_GRAPH, on_exit_node=on_exit_node)
-    sets = replay_overrides(DEFAULT_GRAPH, inp.n_cameras, inp.rig, Path(tempfile.mkdtemp(prefix="h8_live_")),
+    sets = replay_overrides(DEFAULT_GRAPH, inp.n_cameras, inp.rig, Path(tempfile.mkdtemp(prefix="hand_live_")),
                             watchdog_off=False)
-    apply_overrides(specs, sets + ["tracker.profile=user1", "retargeter.profile=user1"])
-    return ReplaySession(BAG, specs, cfg, log, where=lambda: "log:\n" + log.getvalue()[-3000:],
+    apply_overrides(specs, sets + ["tracker.profile=user1", "retargeter.profile=user1",
+                                   "carver.image_transport=compressed"])
+    return ReplaySession(bag, specs, cfg, log, where=lambda: "log:\n" + log.getvalue()[-3000:],
                          startup_timeout=90.0, shutdown_timeout=3.0, settle_s=0.5, drain_s=1.0,
                          ack_joint_states=False, diagnostics=True, **kw)  # type: ignore[arg-type]
 
@@ -57,10 +67,10 @@ def _answered(res, stage: int = -1) -> tuple[dict[int, float], dict[int, float]]
     return chain[stage], res.stats.sent_wall
 
 
-def test_a_burst_does_not_leave_latency_raised() -> None:
+def test_a_burst_does_not_leave_latency_raised(rle_bag: Path) -> None:
     log = io.StringIO()
-    cfg = PlayerConfig(rate=1.0, live_stamps=True, clock=False, pause_at_s=1.5, pause_s=2.0)
-    res = _live_session(cfg, log).run()
+    cfg = PlayerConfig(rate=1.0, loop=True, live_stamps=True, clock=False, pause_at_s=3.5, pause_s=2.0)
+    res = _live_session(rle_bag, cfg, log, stop_after_s=10.0).run()
     final, sent = _answered(res, 0)       # capture -> estimate: the retargeter's 250 ms freshness rule aside
     order = sorted(sent, key=sent.get)
     times = np.array([sent[s] for s in order])
@@ -69,8 +79,10 @@ def test_a_burst_does_not_leave_latency_raised() -> None:
     assert gaps[k] > 1.5, "the player did not stall"
     burst_end = times[min(k + 60, len(times) - 1)]      # the 60 overdue sets go out as fast as DDS takes them
     assert burst_end - times[k + 1] < 1.5, "no burst after the stall"
-    before = [1e3 * (final[s] - sent[s]) for s in order if s in final and sent[s] < times[k]]
-    after = [1e3 * (final[s] - sent[s]) for s in order if s in final and sent[s] > burst_end + 0.5]
+    # steady state before (after the tracker's initialization) and after (once the 2 s gap's re-initialization and
+    # the burst have been worked off)
+    before = [1e3 * (final[s] - sent[s]) for s in order if s in final and times[0] + 1.5 < sent[s] < times[k]]
+    after = [1e3 * (final[s] - sent[s]) for s in order if s in final and sent[s] > burst_end + 1.0]
     assert len(before) >= 3 and len(after) >= 5, (len(before), len(after), log.getvalue()[-2000:])
     assert np.median(after) <= 1.5 * np.median(before) + 60.0, (np.median(before), np.median(after))
     assert max(after) < 1000.0                          # no backlog: the burst was dropped, not queued
@@ -78,10 +90,10 @@ def test_a_burst_does_not_leave_latency_raised() -> None:
     assert int(carver["stale_dropped"]) >= 20           # the burst's stale sets were dropped and counted
 
 
-def test_tracker_restart_resumes_commands_within_3_s() -> None:
+def test_tracker_restart_resumes_commands_within_3_s(rle_bag: Path) -> None:
     log = io.StringIO()
     cfg = PlayerConfig(rate=1.0, loop=True, live_stamps=True, clock=False)
-    session = _live_session(cfg, log, on_exit_node={"tracker": "restart"}, stop_after_s=16.0)
+    session = _live_session(rle_bag, cfg, log, on_exit_node={"tracker": "restart"}, stop_after_s=16.0)
     killed: list[float] = []
     sets = [0]
 

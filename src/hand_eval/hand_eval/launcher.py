@@ -248,7 +248,7 @@ class Launcher:
     """Starts NodeSpecs as processes, applies the exit policy, and stops them within a bound."""
 
     def __init__(self, specs: Sequence[NodeSpec], env: dict[str, str] | None = None, sigint_timeout: float = 5.0,
-                 sigterm_timeout: float = 3.0, max_restarts: int = 3, restart_backoff: float = 0.5,
+                 sigterm_timeout: float = 3.0, max_restarts: int = 3, restart_backoff: float = 0.25,
                  out: TextIO | None = None, log: Callable[[str], None] | None = None) -> None:
         names = [s.name for s in specs]
         if len(set(names)) != len(names):
