@@ -76,6 +76,26 @@ def test_ukf_kernel_capsule_distances_equal_numpy() -> None:
     np.testing.assert_allclose(capsule_distances(vox, a, b, ra, rb, cand), ref, atol=1e-12)
 
 
+def test_ukf_model_nearest_capsule_distance_equals_numpy_over_every_capsule() -> None:
+    """The initialization's voxel -> model term (compiled, every capsule a candidate) against the broadcast numpy
+    expression it replaces, on a real profile's capsules at random wrist poses, voxels read-only as in a cloud."""
+    from hand_msgs_py.profile import builtin_profile
+    from hand_ukf.model import HandModel
+
+    model = HandModel(builtin_profile("user1"))
+    rng = np.random.default_rng(4)
+    wrist = np.concatenate([rng.normal(0.0, 0.01, (16, 3)), rng.normal(0.0, 0.4, (16, 3))], axis=1)
+    poses = model.poses(rng.uniform(0.0, 0.5, (16, 29)), wrist)
+    pts = rng.normal(0.0, 0.05, (200, 3))
+    pts.setflags(write=False)
+    c = model.caps
+    ref = seg_dist(pts[None, :, None, :], poses.a[:, None], poses.b[:, None], c.ra[None, None],
+                   c.rb[None, None]).min(axis=2)
+    got = model.nearest_capsule_distance(pts, poses)
+    assert got.shape == (16, 200) and (got == 0.0).any() and (got > 0.0).any()
+    np.testing.assert_allclose(got, ref, atol=1e-12)
+
+
 def test_ukf_kernel_rasterize_counts_like_bincount() -> None:
     rng = np.random.default_rng(3)
     pts = (rng.integers(0, 20, (500, 3)) + 0.5) * 0.002                    # a 2 mm lattice

@@ -204,3 +204,38 @@ def test_a_step_that_raises_leaves_the_filter_untouched(clip, monkeypatch) -> No
     with pytest.raises(RuntimeError):
         tr.step(33_333_333, _cloud(clouds[1]))
     assert np.array_equal(tr.ukf.x, x) and np.array_equal(tr.ukf.P, P) and tr.last_stamp == stamp
+
+
+def test_ukf_busy_gap_restarts_at_last_pose_instead_of_reinitializing(clip) -> None:
+    """A gap of a few frame periods (frames dropped while the machine was busy, e.g. with an initialization)
+    restarts the filter at its last pose: one update, no new search, so a slow initialization cannot make the
+    next gap and re-initialize again, forever."""
+    m, clouds = clip
+    tr = Tracker(PROFILE, TrackerConfig(), RIG)
+    stamps = (m.t * 1e9).astype(np.int64)
+    for i in range(12):
+        tr.step(int(stamps[i]), _cloud(clouds[i]))
+    init_calls = []
+    real = tr.initialize
+    tr.initialize = lambda cloud, stamp: init_calls.append(stamp) or real(cloud, stamp)  # type: ignore[method-assign]
+    k = 12 + 20                                                   # 0.67 s later, beyond max_dt (0.5 s)
+    est = tr.step(int(stamps[k]), _cloud(clouds[k]))
+    assert tr.counters.gap_restarts == 1 and tr.counters.resets == 0 and not init_calls
+    assert est is not None and _finite(est)
+    errs = []
+    for i in range(k + 1, k + 8):
+        est = tr.step(int(stamps[i]), _cloud(clouds[i]))
+        assert est is not None and _finite(est)
+        errs.append(np.rad2deg(np.abs(est.q - m.q[i]).mean()))
+    assert est.ok and errs[-1] < 6.0, np.round(errs, 1)
+    assert tr.counters.resets == 0 and not init_calls
+
+
+def test_ukf_restart_gap_zero_reinitializes_on_every_gap(clip) -> None:
+    m, clouds = clip
+    tr = Tracker(PROFILE, TrackerConfig(restart_gap=0.0), RIG)
+    stamps = (m.t * 1e9).astype(np.int64)
+    tr.step(int(stamps[0]), _cloud(clouds[0]))
+    est = tr.step(int(stamps[25]), _cloud(clouds[25]))
+    assert tr.counters.gap_restarts == 0 and tr.counters.reset_reasons.get("gap") == 1
+    assert est is not None and _finite(est)

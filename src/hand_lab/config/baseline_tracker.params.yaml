@@ -80,9 +80,15 @@
     # s, on the node clock (wall time live, /clock with use_sim_time). Without voxels for this long the node
     # publishes tracking_ok = false (its watchdog checks four times per sensor_timeout), (0, 60].
     sensor_timeout: 0.5
-    # s. A forward gap between stamps longer than this re-initializes (a prediction over it is meaningless), (0,
-    # 10].
+    # s. A forward gap between stamps longer than this ends the motion model: a prediction over it is meaningless,
+    # so the filter restarts (see ``restart_gap``), (0, 10].
     max_dt: 0.5
+    # s. A gap longer than ``max_dt`` but not longer than this restarts the filter at its last pose (rates zero,
+    # covariance P0; the loss test re-initializes if the hand is no longer there) instead of searching the cloud
+    # again: the gaps that a busy machine makes (frames dropped while an initialization ran) cost one update, not
+    # another initialization that makes the next gap. A longer gap, or 0, re-initializes from the cloud. Range [0,
+    # 3600].
+    restart_gap: 3.0
     # s. A stamp older than the last by more than this is a time jump (a bag looping): the filter resets. Older by
     # less (or equal, a duplicate) is an out-of-order input: ignored and counted. Range [0, 3600].
     jump_back: 1.0

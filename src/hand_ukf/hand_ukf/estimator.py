@@ -60,6 +60,8 @@ class Counters:
     bad_inputs: int = 0
     resets: int = 0
     reset_reasons: dict[str, int] = field(default_factory=dict)
+    gap_restarts: int = 0
+    """Gaps that restarted the filter at its last pose (:meth:`AdmittingEstimator.restart`), not counted as resets."""
 
     def reset(self, reason: str) -> None:
         """Count one reset for ``reason``."""
@@ -72,11 +74,13 @@ class AdmissionRules:
     """The stamp and initialization rules of :class:`AdmittingEstimator` (from the tracker's config)."""
 
     max_dt: float = 0.5
-    """s. A forward gap longer than this re-initializes."""
+    """s. A forward gap longer than this restarts (up to ``restart_gap``) or re-initializes the estimate."""
     jump_back: float = 1.0
     """s. A stamp older than the last by more than this resets (a bag looping); older by less is ignored."""
     init_min_voxels: int = 50
     """Voxels a cloud needs to initialize from."""
+    restart_gap: float = 0.0
+    """s. A gap longer than ``max_dt`` up to this long calls :meth:`AdmittingEstimator.restart` first (0: never)."""
 
 
 @runtime_checkable
@@ -141,6 +145,11 @@ class AdmittingEstimator(ABC):
         self.last_stamp = None
         self.on_reset()
 
+    def restart(self, cloud: VoxelCloud, stamp_ns: int) -> bool:
+        """Hook: restart the estimate at its last state after a gap, without searching ``cloud`` (False: cannot,
+        re-initialize instead)."""
+        return False
+
     def reinitialize(self, cloud: VoxelCloud, stamp_ns: int, reason: str) -> bool:
         """Count a reset for ``reason`` and initialize again from ``cloud``."""
         self.counters.reset(reason)
@@ -193,7 +202,9 @@ class AdmittingEstimator(ABC):
             assert self.last_stamp is not None
             dt = (stamp - self.last_stamp) * 1e-9
             if dt > self.rules.max_dt:
-                if not self.reinitialize(cloud, stamp, "gap"):
+                if dt <= self.rules.restart_gap and self.restart(cloud, stamp):
+                    self.counters.gap_restarts += 1
+                elif not self.reinitialize(cloud, stamp, "gap"):
                     self.last_stamp = stamp
                     return None
                 dt = 0.0

@@ -24,6 +24,7 @@ from hand_msgs_py.profile import HandProfile
 from hand_msgs_py.skeleton import FINGERS, KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, THUMB
 
 from .errors import ObservationError
+from .kernels import capsule_distances
 
 F64 = NDArray[np.float64]
 TIP_TAPER = 0.85
@@ -124,8 +125,9 @@ class HandModel:
         """(V, 3) points -> (N, V) distance to the nearest capsule surface of each pose (every capsule considered,
         0 inside)."""
         c = self.caps
-        return seg_dist(pts[None, :, None, :], poses.a[:, None], poses.b[:, None], c.ra[None, None],
-                        c.rb[None, None]).min(axis=2)
+        v = np.ascontiguousarray(pts, dtype=float)
+        every = np.ascontiguousarray(np.broadcast_to(np.arange(len(c.ra), dtype=np.intp), (len(v), len(c.ra))))
+        return capsule_distances(v, np.ascontiguousarray(poses.a), np.ascontiguousarray(poses.b), c.ra, c.rb, every)
 
     def shrunk(self, local: F64, link: NDArray[np.intp], shrink: float) -> F64:
         """Link-frame points moved toward the axis of the nearest capsule of their link (0 = on the axis, 1 =

@@ -362,6 +362,7 @@ class TrackerNode(Node):
                                    if self.profile is not None else "",
                 "resets": str(c.resets if c else 0),
                 "reset_reasons": str(c.reset_reasons if c else {}),
+                "gap_restarts": str(c.gap_restarts if c else 0),
                 "stale_stamps_dropped": str(c.stale_stamps if c else 0),
                 "points_dropped": str(c.points_dropped if c else 0),
                 "bad_inputs_dropped": str(c.bad_inputs if c else 0),

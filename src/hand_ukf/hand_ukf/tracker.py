@@ -70,7 +70,8 @@ class Tracker(AdmittingEstimator):
 
     def __init__(self, profile: HandProfile, config: TrackerConfig | None = None, rig: Rig | None = None) -> None:
         self.cfg = config or TrackerConfig()
-        super().__init__(AdmissionRules(self.cfg.max_dt, self.cfg.jump_back, self.cfg.init_min_voxels))
+        super().__init__(AdmissionRules(self.cfg.max_dt, self.cfg.jump_back, self.cfg.init_min_voxels,
+                                        self.cfg.restart_gap))
         self.profile = profile
         if needs_rig(self.cfg.observation) and (rig is None or len(rig) == 0):
             raise ConfigError("observation", f"'{self.cfg.observation}' needs the camera rig (Tracker(..., rig=...); "
@@ -140,6 +141,19 @@ class Tracker(AdmittingEstimator):
         self._nis.clear()
         self._bad_run = 0
         self._good = None
+
+    def restart(self, cloud: VoxelCloud, stamp_ns: int) -> bool:
+        """Restart the filter after a gap at its last pose: rates zero, covariance P0, the divergence window
+        cleared.  The frame's update then fits the pose locally; if the hand has moved away the loss test
+        re-initializes after ``loss_frames`` inconsistent frames."""
+        x = np.asarray(self.ukf.x, dtype=float).copy()
+        if not np.all(np.isfinite(x)):
+            return False
+        x[self.layout.k:] = 0.0
+        self._nis.clear()
+        self._bad_run = 0
+        self.ukf.reset(x, self.P0.copy())
+        return True
 
     def initialize(self, cloud: VoxelCloud, stamp_ns: int) -> bool:
         """Start the filter at the wrist pose found in ``cloud`` (zero rates, covariance P0).
