@@ -113,6 +113,7 @@ class TrackerNode(Node):
         self._last_input_ns: int | None = None    # node clock at the last cloud (or the watchdog's first tick)
         self._timed_out = False
         self._last_status = "waiting for voxels"
+        self._step_cpu_ms = 0.0
         self._step_lock = threading.Lock()        # the worker's step against a profile change
         self.worker: LatestWorker[PointCloud2] = LatestWorker(
             "tracker", guarded(self, "track", self._track, self.errors), period=1.0, on_error=self._on_worker_error)
@@ -283,7 +284,9 @@ class TrackerNode(Node):
             cloud, outside = cloud.within(lo, hi)
             self.points_outside_workspace += outside
         try:
+            c0 = time.thread_time()
             est = tracker.step(stamp_to_ns(msg.header.stamp), cloud)
+            self._step_cpu_ms = 1e3 * (time.thread_time() - c0)
         except HandUkfError as exc:
             self._last_status = f"tracker error: {exc}"
             self.get_logger().error(self._last_status, throttle_duration_sec=2.0)
@@ -352,6 +355,7 @@ class TrackerNode(Node):
         st.message = self._last_status + (f"; {warning}" if warning else "")
         c = self.tracker.counters if self.tracker is not None else None
         vals = {"update_ms": f"{est.update_ms:.2f}" if est else "",
+                "update_cpu_ms": f"{self._step_cpu_ms:.2f}" if est else "",
                 "nis": f"{est.nis:.4f}" if est else "",
                 "trace_P": f"{est.trace_p:.6g}" if est else "",
                 "joint_sigma_deg_mean": (f"{np.rad2deg(np.mean(est.q_sigma[est.q_sigma > 0])):.2f}"
