@@ -32,6 +32,8 @@ THIRD_PARTY = {
     "rosbags": "python3-rosbags", "filterpy": "python3-filterpy", "open3d": "python3-open3d",
     "mcap": "python3-mcap", "mcap_ros2": "python3-mcap-ros2-support", "backports": "python3-backports-zstd",
     "foxglove": "python3-foxglove-sdk", "websockets": "python3-websockets",
+    # not in requirements.txt: bench.dex_retargeting runs in its own venv (scripts/compare_env.sh)
+    "dex_retargeting": "python3-dex-retargeting",
     # zstd is the standard library's ``compression.zstd`` from Python 3.14, ``backports.zstd`` before
     "compression": "python3-backports-zstd",
 }

@@ -40,6 +40,9 @@
   <exec_depend>rosidl_generator_type_description</exec_depend>
   <!-- the WebSocket client of bench.view (PyPI only, pinned in requirements.txt) -->
   <exec_depend>python3-websockets</exec_depend>
+  <!-- dex-retargeting (PyPI only, and not in requirements.txt): the reference retargeter of bench.dex_retargeting,
+       which runs in its own venv built by scripts/compare_env.sh -->
+  <exec_depend>python3-dex-retargeting</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

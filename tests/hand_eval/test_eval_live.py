@@ -28,7 +28,7 @@ import pytest
 
 from hand_eval.collect import read_input
 from hand_eval.launcher import DEFAULT_GRAPH, graph_specs
-from hand_eval.metrics import causal_chain
+from hand_eval.metrics import stamp_chain
 from hand_eval.player import PlayerConfig
 from hand_eval.session import PROBES, ReplaySession, apply_overrides, replay_overrides
 
@@ -72,9 +72,9 @@ def _live_session(bag: Path, cfg: PlayerConfig, log: io.StringIO, on_exit_node: 
 
 
 def _answered(res, stage: int = -1) -> tuple[dict[int, float], dict[int, float]]:
-    """(stamp -> arrival) of the sets answered by the tracker's joint states (``stage`` 0) or by the command they
-    caused (-1), and stamp -> when the set was sent."""
-    chain = causal_chain([res.arrivals[t] for t, _ in PROBES[1:]])
+    """(stamp -> arrival) of the sets answered by the tracker's joint states (``stage`` 0) or by the command with
+    their stamp (-1), and stamp -> when the set was sent."""
+    chain = stamp_chain([res.arrivals[t] for t, _ in PROBES[1:]])
     return chain[stage], res.stats.sent_wall
 
 

@@ -12,14 +12,15 @@ import pytest
 
 from hand_eval.errors import MetricsError
 from hand_eval.metrics import (
-    causal_chain,
     dropped_sets,
+    held_by_reason,
     joint_errors,
     link_errors,
     match_stamps,
     percentile_stats,
     silhouette_and_xor,
     stage_latencies,
+    stamp_chain,
     wrist_errors,
 )
 from hand_msgs_py.transforms import make_transform, rpy_to_matrix
@@ -104,13 +105,19 @@ def test_report_files_are_written(tmp_path: Path) -> None:
     assert "8.6" in summary_text([m])
 
 
-def test_causal_chain_ignores_outputs_before_their_cause() -> None:
-    """A command carrying stamp 2 before the estimate for 2 arrived (a hold command) is not that set's answer."""
-    vox = {1: [10.0], 2: [20.0]}
-    js = {1: [10.5], 2: [20.7], 3: [30.0]}  # 3: no voxels -> not caused
-    cmd = {1: [10.6, 10.9], 2: [20.1, 20.8]}
-    carve, track, retarget = causal_chain([vox, js, cmd])
-    assert carve == {1: 10.0, 2: 20.0}
-    assert track == {1: 10.5, 2: 20.7}
-    assert retarget == {1: 10.6, 2: 20.8}
-    assert causal_chain([{}, js]) == [{}, {}]
+def test_stamp_chain_links_outputs_by_stamp_not_by_arrival_order() -> None:
+    """An observer takes each topic on its own reader: a command may be taken a millisecond before the estimate that
+    caused it (set 2), a 900 kB cloud after its estimate (set 4).  The stamp links them; arrival order is no
+    evidence (ordering by arrival counted such sets as held: 18-36 of 151 in a lock-step hand-eval replay)."""
+    vox = {1: [10.0], 2: [20.0], 4: [40.3]}
+    js = {1: [10.5], 2: [20.7], 3: [30.0], 4: [40.2]}   # 3: no voxels -> not linked
+    cmd = {1: [10.6, 10.9], 2: [20.69], 4: [40.21]}
+    carve, track, retarget = stamp_chain([vox, js, cmd])
+    assert carve == {1: 10.0, 2: 20.0, 4: 40.3}
+    assert track == {1: 10.5, 2: 20.7, 4: 40.2}
+    assert retarget == {1: 10.6, 2: 20.69, 4: 40.21}
+    assert stamp_chain([{}, js]) == [{}, {}]
+    lat = stage_latencies({1: 10.0, 2: 19.9, 4: 40.0}, {"track": track, "retarget": retarget}, ["track", "retarget"])
+    assert lat["retarget"]["n"] == 3 and min(lat["retarget"]["median"], lat["retarget"]["max"]) >= 0.0
+    assert held_by_reason({"held": "3", "held.late": "2", "held.tracking_lost": "1", "valid": "9"}) == {
+        "late": 2, "tracking_lost": 1}

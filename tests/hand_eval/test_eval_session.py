@@ -80,3 +80,29 @@ def test_the_first_set_waits_for_a_slow_tracker(tmp_path: Path) -> None:
                             log, startup_timeout=60.0, shutdown_timeout=1.0)
     res = session.run()
     assert res.stats.sets == 4 and res.stats.timeouts == 0 and res.stats.acked == 4, (res.stats, log.getvalue()[-2000:])
+
+
+@pytest.mark.node
+def test_a_run_at_rate_waits_until_the_commands_can_be_observed(tmp_path: Path) -> None:
+    """At a rate there is no lock-step ack: the session waits until its own probe on the commands is matched with
+    the retargeter's publisher (matched 2 s late on a loaded machine, the benchmark missed the first 34 commands the
+    retargeter did send and counted them as lost)."""
+    from hand_msgs_py import contract as C
+    from hand_msgs_py.profile import builtin_profile
+    from hand_sim.bag import write_sim_bag
+    from hand_sim.motions import motion_a
+    from hand_sim.rig import default_rig
+
+    bag = tmp_path / "bag"
+    write_sim_bag(bag, builtin_profile("user1"), default_rig(2, 64, 48), motion_a(fps=10, duration=0.3))
+    stub = str(Path(__file__).with_name("eval_stage_stub.py"))
+    specs = [NodeSpec("carver", [sys.executable, stub, "carver"]),
+             NodeSpec("tracker", [sys.executable, stub, "tracker", "--no-command"]),
+             NodeSpec("retargeter", [sys.executable, stub, "retargeter", "--delay", "3.0"])]
+    log = io.StringIO()
+    session = ReplaySession(bag, specs, PlayerConfig(rate=1.0), log, startup_timeout=60.0, shutdown_timeout=1.0,
+                            drain_s=2.0)
+    res = session.run()
+    sent = set(res.stats.sent_wall)
+    assert len(sent) == 4
+    assert sent <= set(res.arrivals[C.ROBOT_COMMANDS_TOPIC]), log.getvalue()[-2000:]

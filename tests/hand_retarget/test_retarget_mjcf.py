@@ -190,7 +190,7 @@ def _write(tmp_path: Path, body: str, extra: str = "") -> Path:
     ("<joint name='j' limited='true'/>", "", MjcfError, "joint 'j'.*limited joint has no range"),
     ("<joint name='j' type='slide'/>", "", MjcfError, "joint 'j'.*unlimited slide"),
     ("<joint name='j' type='ball'/>", "", MjcfError, "joint 'j'.*ball joints"),
-    ("<freejoint name='j'/>", "", MjcfError, "free joints"),
+    ("<body name='c'><freejoint name='j'/></body>", "", MjcfError, "free joints.*model_root: c"),
     ("<joint name='j' class='nope' range='0 1'/>", "", MjcfError, "unknown default class 'nope'"),
     ("<joint name='j' range='0 1' ref='0.2'/>", "", MjcfError, "non-zero ref"),
     ("<joint name='j' range='0 1'/><body name='c'><joint name='k' range='0 1'/></body>",

@@ -17,10 +17,15 @@ from hand_retarget.urdf import KinematicTree, parse_urdf
 from hand_sim.motions import motion_c, random_motion
 
 PROFILE = builtin_profile("user1")
-REAL_HANDS = ("shadow_hand", "adroit_hand", "f5d6_right", "f5d6_left")
-#: mean fingertip-vector error bound (m) per hand on motion C; the F5D6 has one flexion per finger, so a human
-#: fingertip is mostly off its reachable curve
-MAX_ERR = {"shadow_hand": 0.008, "adroit_hand": 0.008, "f5d6_right": 0.03, "f5d6_left": 0.03}
+REAL_HANDS = ("shadow_hand", "adroit_hand", "f5d6_right", "f5d6_left", "allegro_hand", "leap_hand", "ability_hand",
+              "inspire_hand", "schunk_svh_hand", "fourier_hand", "fourier_hand_6dof", "allegro_hand_left",
+              "fourier_hand_left")
+#: mean fingertip-vector error bound (m) per hand on motion C; the F5D6, Ability, Inspire and Fourier 6-DoF hands have
+#: one flexion per finger (the Schunk SVH one or two), so a human fingertip is mostly off its reachable curve; the
+#: three-fingered Allegro and LEAP spread their fingers wider than a human hand
+MAX_ERR = {"shadow_hand": 0.008, "adroit_hand": 0.008, "f5d6_right": 0.03, "f5d6_left": 0.03, "allegro_hand": 0.022,
+           "leap_hand": 0.013, "ability_hand": 0.016, "inspire_hand": 0.025, "schunk_svh_hand": 0.027,
+           "fourier_hand": 0.014, "fourier_hand_6dof": 0.02, "allegro_hand_left": 0.022, "fourier_hand_left": 0.014}
 
 
 def test_real_hands_are_builtin() -> None:

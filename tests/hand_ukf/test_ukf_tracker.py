@@ -239,3 +239,21 @@ def test_ukf_restart_gap_zero_reinitializes_on_every_gap(clip) -> None:
     est = tr.step(int(stamps[25]), _cloud(clouds[25]))
     assert tr.counters.gap_restarts == 0 and tr.counters.reset_reasons.get("gap") == 1
     assert est is not None and _finite(est)
+
+
+def test_ukf_initializes_a_hand_that_comes_into_view_closed() -> None:
+    """A fist (the counting motion's start) is not an open hand: the first initialization tries a closed fist and
+    every open/closed combination of the digits, and starts folded; the open-hand-only initialization does not."""
+    from hand_sim.motion_library import library_motion
+
+    m = library_motion("counting")
+    cloud = _cloud(voxelize(PROFILE, m.q[0], m.wrist[0], VOX))
+    errs = {}
+    for closed in (True, False):
+        tr = Tracker(PROFILE, TrackerConfig(init_closed=closed), RIG)
+        est = tr.step(1, cloud)
+        assert est is not None and _finite(est)
+        errs[closed] = (np.rad2deg(np.abs(est.q - m.q[0]).mean()), 1e3 * np.linalg.norm(est.wrist[:3] - m.wrist[0, :3]))
+    assert errs[True][0] < 10.0 and errs[True][1] < 15.0, errs
+    assert errs[False][0] > 2.0 * errs[True][0], errs
+

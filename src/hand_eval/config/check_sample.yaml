@@ -9,7 +9,9 @@ wrist_trans_err_mm_mean: {max: 10.0}
 silhouette_and_mean: {min: 0.85}
 silhouette_xor_mean: {max: 0.12}
 # Every set is answered: the first one too (the retargeter judges a frame with its own tracking_ok, and the
-# tracker's input watchdog does not take a replay's first /clock for a lost input).
+# tracker's input watchdog does not take a replay's first /clock for a lost input), and every estimate commanded:
+# no set held (the reason of a held set is in frames_held_by_reason).
 frames_dropped: {max: 0}
+frames_held: {max: 0}
 lockstep_timeouts: {max: 0}
 latency_ms_median: {max: 500.0}

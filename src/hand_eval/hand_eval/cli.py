@@ -52,13 +52,14 @@ from .errors import (
 )
 from .launcher import DEFAULT_GRAPH, NodeSpec, apply_dds_profile, describe_exit, graph_specs
 from .metrics import (
-    causal_chain,
     dropped_sets,
+    held_by_reason,
     joint_errors,
     link_errors,
     match_stamps,
     silhouette_and_xor,
     stage_latencies,
+    stamp_chain,
     wrist_errors,
 )
 from .player import Frame, PlayerConfig
@@ -80,6 +81,8 @@ from .report import (
 from .session import STAGES, ReplaySession, apply_overrides, replay_overrides
 
 DEG = 180.0 / math.pi
+#: the retargeter's /diagnostics status name (its ``held.<reason>`` counts explain held sets)
+RETARGETER_STATUS = "hand_retarget: retargeter"
 #: node parameters that select the hand profile (a built-in name or a YAML path); --profile sets them
 PROFILE_PARAMS = (("tracker", "profile"), ("retargeter", "profile"))
 #: recorder segment length for evaluations: one MCAP file per replay of up to a minute, so Foxglove opens it as
@@ -142,12 +145,15 @@ def _profile_links(p: HandProfile) -> dict[str, float]:
 
 def score(inp: InputData, out: OutputData, sent_wall: dict[int, float], profile: HandProfile | None,
           bag: Path, sil_frames: int = 12, arrivals: dict[str, dict[int, list[float]]] | None = None,
-          joints: Sequence[str] | None = None) -> tuple[dict[str, Any], dict[str, bytes]]:
+          joints: Sequence[str] | None = None,
+          retargeter_status: dict[str, str] | None = None) -> tuple[dict[str, Any], dict[str, bytes]]:
     """Metrics dict and plots of one replay.
 
     ``joints`` limits the MAE table to those names (None: every published joint).  Latency uses ``arrivals``
     (topic -> stamp -> wall time seen by the evaluator's own subscriptions, the same process and clock that sent the
-    set) when given, else the recorder's receive times.
+    set) when given, else the recorder's receive times.  ``retargeter_status`` is the retargeter's last /diagnostics
+    status (key -> value) after the replay, whose ``held.<reason>`` counts explain the held sets; without it the
+    recording's last retargeter status is used.
     """
     m: dict[str, Any] = {"sets_in_bag": len(inp.set_stamps), "sets_sent": len(sent_wall)}
     plots: dict[str, bytes] = {}
@@ -187,9 +193,9 @@ def score(inp: InputData, out: OutputData, sent_wall: dict[int, float], profile:
             m["silhouette_xor_mean"] = float(np.mean([v["xor"] for k, v in sil.items() if k.startswith("cam")]))
             plots["silhouette_and_xor"] = plot_silhouettes(sil)
     if arrivals is not None:
-        chain = causal_chain([arrivals.get(topic, {}) for _, topic in STAGES])
+        chain = stamp_chain([arrivals.get(topic, {}) for _, topic in STAGES])
     else:
-        chain = causal_chain([{k: [v] for k, v in out.recv.get(topic, {}).items()} for _, topic in STAGES])
+        chain = stamp_chain([{k: [v] for k, v in out.recv.get(topic, {}).items()} for _, topic in STAGES])
     stage_times = {name: chain[k] for k, (name, _) in enumerate(STAGES)}
     times = {topic: chain[k] for k, (_, topic) in enumerate(STAGES)}
     lat = stage_latencies(sent_wall, stage_times, [n for n, _ in STAGES])
@@ -200,14 +206,21 @@ def score(inp: InputData, out: OutputData, sent_wall: dict[int, float], profile:
     samples: dict[str, Sequence[float]] = {
         "end_to_end": [times[final][s] - sent_wall[s] for s in times.get(final, {}) if s in sent_wall]}
     plots["latency"] = plot_latency(samples)
-    # dropped: no estimate or no command at all carried the set's stamp.  held: both came, but no command followed
-    # the estimate (causal_chain) -- the retargeter held (e.g. tracking_ok false) and its watchdog's hold command,
-    # stamped with the sim-time now (= the set's stamp in a replay), was all the robot got for that set.
+    # Outputs are linked to sets by stamp (stamp_chain).  dropped: neither an estimate nor a command with the set's
+    # stamp came.
+    # held: the estimate came but no command carries its stamp -- the retargeter held it, for the reasons it counts
+    # (held.<reason> on /diagnostics); held sets it does not account for were lost between tracker and retargeter.
     raw = {t: set(out.recv.get(t, {})) | set((arrivals or {}).get(t, {})) for _, t in STAGES}
-    seen = {t: set(times[t]) for _, t in STAGES}
-    answered = raw[C.JOINT_STATES_TOPIC] & raw[C.ROBOT_COMMANDS_TOPIC]
-    dropped = dropped_sets(sorted(sent_wall), list(answered))
-    m["frames_held"] = len([s for s in answered if s in sent_wall and s not in seen[C.ROBOT_COMMANDS_TOPIC]])
+    tracked = {s for s in sent_wall if s in raw[C.JOINT_STATES_TOPIC]}
+    commanded = {s for s in sent_wall if s in raw[C.ROBOT_COMMANDS_TOPIC]}
+    dropped = dropped_sets(sorted(sent_wall), sorted(tracked | commanded))
+    m["frames_commanded"] = len(commanded)
+    m["frames_held"] = len(tracked - commanded)
+    status = retargeter_status if retargeter_status is not None else last_status(out.diagnostics, RETARGETER_STATUS)
+    reasons = held_by_reason(status or {})
+    m["frames_held_by_reason"] = reasons
+    m["frames_held_unexplained"] = (max(0, m["frames_held"] - sum(reasons.values())) if status
+                                    else m["frames_held"])
     m["frames_dropped"] = len(dropped)
     t0 = min(sent_wall) if sent_wall else 0
     m["frames_dropped_at_s"] = [round((s - t0) / 1e9, 4) for s in dropped]
@@ -216,6 +229,12 @@ def score(inp: InputData, out: OutputData, sent_wall: dict[int, float], profile:
     m["resets"] = diagnostic_counter(out.diagnostics, "reset")
     m["diagnostics_dropped"] = diagnostic_counter(out.diagnostics, "drop")
     return m, plots
+
+
+def last_status(diags: Sequence[tuple[int, dict[str, str]]], name: str) -> dict[str, str] | None:
+    """The last recorded /diagnostics status called ``name`` (key -> value), or None."""
+    rows = [kv for _t, kv in diags if kv.get("name") == name]
+    return rows[-1] if rows else None
 
 
 def silhouettes(inp: InputData, out: OutputData, je: Any, profile: HandProfile, bag: Path, n_frames: int,
@@ -345,7 +364,8 @@ def replay(bag: Path, outdir: Path, args: argparse.Namespace,
     with open(outdir / "graph.log", "w", encoding="utf-8") as graph_log:
         session = ReplaySession(bag, specs, cfg, graph_log, where=lambda: f"see {outdir / 'graph.log'}",
                                 startup_timeout=args.startup_timeout, shutdown_timeout=args.shutdown_timeout,
-                                drain_s=args.drain_s, progress=progress)
+                                drain_s=args.drain_s, progress=progress, diagnostics=True,
+                                final_diagnostics=(RETARGETER_STATUS,))
         try:
             res = session.run(stop)
         finally:
@@ -357,8 +377,10 @@ def replay(bag: Path, outdir: Path, args: argparse.Namespace,
         raise NodeDiedError(f"the recorder exited with {_exit(res.exit_codes['recorder'])}; "
                             f"see {outdir / 'graph.log'}")
     stats = res.stats
+    last = res.diagnostics.get(RETARGETER_STATUS, [])
     info = {"acked": stats.acked, "lockstep_timeouts": stats.timeouts, "wall_s": stats.wall_s,
-            "sets_per_s": stats.sets_per_s, "arrivals": res.arrivals}
+            "sets_per_s": stats.sets_per_s, "arrivals": res.arrivals,
+            "retargeter_status": last[-1][1] if last else None}
     return inp, dict(stats.sent_wall), info
 
 
@@ -414,7 +436,9 @@ def evaluate_bag(bag: Path, outdir: Path, args: argparse.Namespace, profile_arg:
     out = read_output(outdir / "replay")
     profile = _render_profile(profile_arg, inp)
     arrivals = info.pop("arrivals")
-    m, plots = score(inp, out, sent, profile, bag, args.silhouette_frames, arrivals, _joint_selection(args.joints))
+    status = info.pop("retargeter_status")
+    m, plots = score(inp, out, sent, profile, bag, args.silhouette_frames, arrivals, _joint_selection(args.joints),
+                     status)
     if inp.set_stamps:
         lo = inp.set_stamps[0] + int(args.start_offset * 1e9)
         hi = lo + int(args.duration * 1e9) if args.duration is not None else None

@@ -5,7 +5,8 @@
 * silhouettes: thesis Eq. 3.4 AND = |S_est & S_in| / |S_in| and Eq. 3.5 XOR = |S_est ^ S_in| / |S_in|, which the
   thesis then halves ("normalized by dividing it by 2") so both lie in [0, 1] -- Table 3.4 reports AND and XOR/2;
 * calibration: per-link absolute length error (thesis Table 3.2);
-* latency: per-stage and end-to-end from per-stamp times; drops: sets sent without an output.
+* latency: per-stage and end-to-end from per-stamp times, outputs linked to their inputs by stamp
+  (:func:`stamp_chain`); drops: sets sent without an output; holds: the retargeter's reasons.
 """
 
 from __future__ import annotations
@@ -146,14 +147,15 @@ def stage_latencies(t_sent: Mapping[int, float], stage_times: Mapping[str, Mappi
 
     ``t_sent``: stamp -> when the input set went out; ``stage_times[name]``: stamp -> when that stage's output
     arrived, for stages in pipeline ``order``.  Stage k's latency is its time minus stage k-1's (the first stage
-    minus ``t_sent``); ``end_to_end`` is the last stage minus ``t_sent``.
+    minus ``t_sent``); ``end_to_end`` is the last stage minus ``t_sent``.  A stage whose output the observer took
+    before its cause's (:func:`stamp_chain`) counts as 0 for that set, not as a negative time.
     """
     out: dict[str, dict[str, float]] = {}
     prev: Mapping[int, float] = t_sent
     for name in order:
         cur = stage_times.get(name, {})
         common = sorted(set(cur) & set(prev))
-        out[name] = percentile_stats([cur[s] - prev[s] for s in common])
+        out[name] = percentile_stats([max(0.0, cur[s] - prev[s]) for s in common])
         prev = cur
     last = stage_times.get(order[-1], {}) if order else {}
     common = sorted(set(last) & set(t_sent))
@@ -161,29 +163,34 @@ def stage_latencies(t_sent: Mapping[int, float], stage_times: Mapping[str, Mappi
     return out
 
 
-def causal_chain(arrivals: Sequence[Mapping[int, Sequence[float]]]) -> list[dict[int, float]]:
-    """Per pipeline stage, stamp -> the first arrival at or after the previous stage's (the output it caused).
+def stamp_chain(arrivals: Sequence[Mapping[int, Sequence[float]]]) -> list[dict[int, float]]:
+    """Per pipeline stage, stamp -> the first arrival of the stage's output with that stamp, for stamps the previous
+    stage answered too.
 
-    ``arrivals[k][stamp]`` lists every arrival time of stage k's outputs with that stamp.  A later stage's output
-    counts only once the earlier stage's output for the stamp arrived, so a message that merely carries the stamp
-    (e.g. a retargeter hold command stamped with the sim-time now, which equals the set's stamp in a replay) is not
-    taken for the stage's answer.
+    ``arrivals[k][stamp]`` lists every arrival time of stage k's outputs with that stamp.  The stamp is the link:
+    each stage's output carries the stamp of the input it answers (the tracker the cloud's, the retargeter the
+    estimate's), and no other output carries it (a retargeter hold is stamped from its clock, never with a held
+    input's stamp).  Arrival order at an observer is no evidence either way: it receives each topic on its own
+    reader and may take a command a millisecond before the estimate that caused it.
     """
     out: list[dict[int, float]] = []
     prev: dict[int, float] | None = None
     for stage in arrivals:
-        cur: dict[int, float] = {}
-        for stamp, times in stage.items():
-            if not times:
-                continue
-            if prev is None:
-                cur[stamp] = min(times)
-            elif stamp in prev:
-                later = [t for t in times if t >= prev[stamp]]
-                if later:
-                    cur[stamp] = min(later)
+        cur = {int(s): float(min(times)) for s, times in stage.items() if times and (prev is None or s in prev)}
         out.append(cur)
         prev = cur
+    return out
+
+
+def held_by_reason(values: Mapping[str, str]) -> dict[str, int]:
+    """``held.<reason>`` counts of a retargeter diagnostics status (key -> value) as reason -> count."""
+    out: dict[str, int] = {}
+    for k, v in values.items():
+        if k.startswith("held."):
+            try:
+                out[k[len("held."):]] = int(float(v))
+            except ValueError:
+                continue
     return out
 
 

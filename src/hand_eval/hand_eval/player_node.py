@@ -27,6 +27,7 @@ from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
 from hand_msgs_py.bagio import BagReader, rclpy_class
 from hand_msgs_py.errors import BagError
@@ -127,12 +128,14 @@ class BagPlayer:
             self.ack_sub = self.ack_subs[0]
         #: topic -> capture stamp -> wall times (s) of every output with that stamp (latency probes)
         self.arrivals: dict[str, dict[int, list[float]]] = {}
+        #: topic -> the probe's subscription (its matched publishers tell when the graph's output can be observed)
+        self.probe_subs: dict[str, Subscription] = {}
         for topic, ty in probes:
             cls = rclpy_class(ty)
             if cls is None:
                 raise PlayerError(f"probe type {ty} has no rclpy message package")
             self.arrivals[topic] = {}
-            self.node.create_subscription(cls, topic, self._probe(topic), ACK_QOS, raw=True)
+            self.probe_subs[topic] = self.node.create_subscription(cls, topic, self._probe(topic), ACK_QOS, raw=True)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self._spin_thread = threading.Thread(target=self._spin, daemon=True)

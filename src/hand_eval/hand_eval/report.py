@@ -246,7 +246,8 @@ def sections(m: dict[str, Any]) -> list[tuple[str, Sequence[str], list[list[Any]
     """The report's tables (title, header, rows) from a metrics dict."""
     out: list[tuple[str, Sequence[str], list[list[Any]]]] = []
     out.append(("Summary", ("metric", "value"), [[k, m[k]] for k in (
-        "sets_in_bag", "sets_sent", "frames_dropped", "frames_held", "lockstep_timeouts", "resets",
+        "sets_in_bag", "sets_sent", "frames_commanded", "frames_dropped", "frames_held", "frames_held_by_reason",
+        "frames_held_unexplained", "lockstep_timeouts", "resets",
         "joint_mae_deg_mean", "joint_mae_deg_max", "wrist_trans_err_mm_mean", "silhouette_and_mean",
         "silhouette_xor_mean", "latency_ms_median", "latency_ms_p95", "sets_per_s") if k in m]))
     if m.get("joint_mae_deg"):

@@ -3,7 +3,8 @@
 A :class:`ReplaySession` starts the graph's processes (:class:`hand_eval.launcher.Launcher`), waits until every
 subscription that matters exists (the images' consumer and, when recording, the recorder on images and outputs; the
 tracker on the voxels -- not the player's own voxel probe: the tracker subscribes only once its estimator is built,
-seconds after its publishers exist on a loaded machine, and a cloud published before that is lost), plays the bag
+seconds after its publishers exist on a loaded machine, and a cloud published before that is lost; and the player's
+own probes on the joint states and commands, matched with their publishers), plays the bag
 (:class:`hand_eval.player_node.BagPlayer`, lock-step or at a rate), waits for the last set's command, and stops
 everything.  What it returns (:class:`ReplayResult`) is what both callers score: the player's statistics, the arrival
 time of every output per stamp, optionally CPU per process and every /diagnostics status, and every process's exit
@@ -111,7 +112,9 @@ class ReplaySession:
     or a function returning the log's tail).  ``settle_s`` waits that long after the graph is ready before playing;
     ``drain_s`` is how long to wait for the last set's command; ``measure_cpu`` fills
     :attr:`ReplayResult.cpu_percent` and ``cpu_s`` (each process, and ``player`` for this one); ``diagnostics``
-    records every /diagnostics status; ``stop_after_s`` stops playing after that many wall seconds (a looping run);
+    records every /diagnostics status, and after the drain waits up to ``final_diagnostics_s`` for a status of each
+    name in ``final_diagnostics`` (that reported during the replay) received after the last output, so its counters
+    cover every input; ``stop_after_s`` stops playing after that many wall seconds (a looping run);
     ``domain_id`` runs the graph and the player in that ROS domain instead of the inherited ``ROS_DOMAIN_ID``, so
     that no other graph on the machine (another replay, a test's publishers) shares its topics.
     """
@@ -131,6 +134,8 @@ class ReplaySession:
     ack_joint_states: bool = True
     progress: Callable[[Frame], None] | None = None
     diagnostics: bool = False
+    final_diagnostics: Sequence[str] = ()
+    final_diagnostics_s: float = 2.5
     stop_after_s: float | None = None
     domain_id: int | None = None
     launcher: Launcher | None = field(default=None, init=False, repr=False)
@@ -203,6 +208,7 @@ class ReplaySession:
                     timer.cancel()
             self._dead(launcher, "during the replay")
             self._drain(player)
+            self._final_diagnostics(player, diags)
             cpu: dict[str, float] = {}
             cpu_s: dict[str, float] = {}
             if self.measure_cpu and stats.wall_s > 0:
@@ -237,6 +243,20 @@ class ReplaySession:
         player.node.create_subscription(DiagnosticArray, C.DIAGNOSTICS_TOPIC, cb, reliable_qos(100))
         return out
 
+    def _final_diagnostics(self, player: Any, diags: dict[str, list[tuple[float, dict[str, str]]]]) -> None:
+        """Wait (up to ``final_diagnostics_s``) until each status in ``final_diagnostics`` that was reported at all was
+        received after the last output arrival: its counters then include every input the graph got."""
+        names = [n for n in self.final_diagnostics if diags.get(n)] if self.diagnostics else []
+        if not names:
+            return
+        last = max((max(times) for seen in list(player.arrivals.values()) for times in list(seen.values()) if times),
+                   default=0.0)
+        end = time.monotonic() + self.final_diagnostics_s
+        while time.monotonic() < end:
+            if all(diags[n][-1][0] > last for n in names):
+                return
+            time.sleep(0.05)
+
     def _player_log(self, line: str) -> None:
         self.log.write(f"[player] {line}\n")
 
@@ -249,6 +269,14 @@ class ReplaySession:
             raise NodeDiedError(f"graph process '{ev.name}' died {when} ({describe_exit(ev.returncode)})"
                                 + (f"; {hint}" if hint else ""))
 
+    def _observed_outputs(self) -> list[str]:
+        """Output topics whose probe must be matched with the graph's publisher before playing: the tracker's joint
+        states and the retargeter's commands (at a rate there is no lock-step ack to wait for, and a probe matched
+        late under load missed the first seconds of commands the graph did send)."""
+        names = {s.name for s in self.specs}
+        return ([C.JOINT_STATES_TOPIC] if "tracker" in names else []) + (
+            [C.ROBOT_COMMANDS_TOPIC] if "retargeter" in names else [])
+
     def _wait_graph(self, player: Any, launcher: Launcher) -> None:
         """Wait for the images' consumer (and the recorder), the ack publishers and the tracker's voxel subscription;
         a process that dies meanwhile ends the wait at once (NodeDiedError)."""
@@ -260,6 +288,10 @@ class ReplaySession:
             """What the graph still lacks ("" when it is ready)."""
             if any(sub.get_publisher_count() < 1 for sub in player.ack_subs):
                 return f"a publisher on {C.ROBOT_COMMANDS_TOPIC} (and {C.JOINT_STATES_TOPIC})"
+            for topic in self._observed_outputs():
+                sub = player.probe_subs.get(topic)
+                if sub is not None and sub.get_publisher_count() < 1:
+                    return f"the probe on {topic} matched with its publisher"
             if self.recording:
                 for topic in (C.ROBOT_COMMANDS_TOPIC, C.JOINT_STATES_TOPIC, C.WRIST_POSE_TOPIC, *player.triggers):
                     if not any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(topic)):

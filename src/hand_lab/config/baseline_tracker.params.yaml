@@ -124,6 +124,11 @@
     nis_threshold: 8.0
     # Voxels a cloud needs to (re-)initialize from, [10, 1e7]. Range [10, 10000000].
     init_min_voxels: 200
+    # The (re-)initialization also tries a closed fist (besides the open hand) and then, at the wrist found, every
+    # combination of open and closed digits, keeping the pose that fits the cloud best: a hand that comes into view
+    # in a fist or a counting gesture starts folded. False: open hand only (and the last joints held when re-
+    # initializing).
+    init_closed: true
     # Voxels a cloud needs to update the filter; a smaller (but non-empty) cloud cannot be a hand in view and is
     # used for prediction only (not ok, counted as ``implausible_clouds``), [1, 1e7]. Range [1, 10000000].
     min_update_voxels: 50

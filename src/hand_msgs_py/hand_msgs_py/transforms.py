@@ -60,6 +60,10 @@ def matrix_to_rpy(m: ArrayLike) -> F64:
     pitch = np.arcsin(np.clip(-m[..., 2, 0], -1.0, 1.0))
     roll = np.arctan2(m[..., 2, 1], m[..., 2, 2])
     yaw = np.arctan2(m[..., 1, 0], m[..., 0, 0])
+    # at pitch = +-pi/2 only roll -+ yaw is defined: take yaw = 0 and read roll from the middle row
+    lock = np.hypot(m[..., 0, 0], m[..., 1, 0]) < 1e-9
+    roll = np.where(lock, np.arctan2(-m[..., 1, 2], m[..., 1, 1]), roll)
+    yaw = np.where(lock, 0.0, yaw)
     return np.stack([roll, pitch, yaw], axis=-1)
 
 

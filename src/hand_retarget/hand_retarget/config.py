@@ -7,6 +7,8 @@ Schema (version 1; angles in radians, lengths in metres, times in seconds)::
     name: allegro_like
     model: allegro_like.urdf         # URDF or MJCF: relative to the YAML file, absolute, or package://pkg/path
     model_root: palm                 # optional: the body/link used as the root (joints above it are dropped)
+    points:                          # optional: named points fixed to a link (xyz in its frame), usable as links
+      index_fingertip: {link: index_distal, xyz: [0.0, 0.0, 0.027]}
     mode: vector                     # joint_map | vector (the node's `mode` parameter may override)
     joint_map:                       # robot joint = sum(scale * human joint) + offset
       index_joint_1: {human: {index_mcp_flex: 1.0}, offset: 0.0}
@@ -326,9 +328,35 @@ def _mapping(v: Any, where: str) -> Mapping[str, Any]:
 
 
 _SAFETY_KEYS = {f.name for f in dataclasses.fields(SafetyConfig)}
-_TOP_KEYS = {"schema_version", "name", "description", "urdf", "model", "model_root", "mode", "joint_map", "couplings",
-             "vector", "safety"}
+_TOP_KEYS = {"schema_version", "name", "description", "urdf", "model", "model_root", "points", "mode", "joint_map",
+             "couplings", "vector", "safety"}
 _VECTOR_KEYS = {"human_to_robot_rpy", "human_mirror", "start", "smoothness", "max_nfev", "pairs"}
+
+
+def _with_points(model: RobotModel, raw: Any) -> RobotModel:
+    """The model with the config's ``points`` (name -> {link, xyz}) added as fixed links."""
+    points: dict[str, tuple[str, tuple[float, float, float]]] = {}
+    for name, spec in _mapping(raw, "points").items():
+        where = f"points.{name}"
+        spec = _mapping(spec, where)
+        extra = set(spec) - {"link", "xyz"}
+        if extra:
+            raise ConfigError(f"{where}.{sorted(extra)[0]}", "unknown key (known: link, xyz)")
+        link = spec.get("link")
+        if not isinstance(link, str) or link not in model.links:
+            raise ConfigError(f"{where}.link", f"link '{link}' is not in the model {model.source} "
+                                               f"(links: {', '.join(model.links)})")
+        xyz = spec.get("xyz", [0.0, 0.0, 0.0])
+        if not isinstance(xyz, (list, tuple)) or len(xyz) != 3:
+            raise ConfigError(f"{where}.xyz", f"must be [x, y, z] in metres, got {xyz!r}")
+        x, y, z = (_num(v, f"{where}.xyz[{i}]") for i, v in enumerate(xyz))
+        points[str(name)] = (link, (x, y, z))
+    if not points:
+        return model
+    try:
+        return model.with_points(points)
+    except ModelError as exc:
+        raise ConfigError("points", str(exc)) from exc
 
 
 def config_from_dict(data: Any, base_dir: str | os.PathLike[str] = ".", source: str = "<dict>") -> RobotHandConfig:
@@ -356,6 +384,7 @@ def config_from_dict(data: Any, base_dir: str | os.PathLike[str] = ".", source: 
         urdf_path, model = load_model(locator, base_dir, root)
     except ModelError as exc:
         raise ConfigError(key, str(exc)) from exc
+    model = _with_points(model, d.get("points"))
     entries = []
     for robot, spec in _mapping(d.get("joint_map"), "joint_map").items():
         spec = _mapping(spec, f"joint_map.{robot}")

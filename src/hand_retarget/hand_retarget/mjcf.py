@@ -22,7 +22,9 @@ What is read:
 
 MJCF gives no velocity limits, so the robot config's ``safety.v_max`` / ``safety.v_max_default`` applies.
 ``root`` (a body name) makes that body the root link: joints above it (an arm, a wrist) are not part of the model,
-and whatever lies outside its subtree (objects with free joints, the floor) is never read.
+and whatever lies outside its subtree (objects with free joints, the floor) is never read.  Without ``root``, a model
+whose world holds one body, floated by a free joint (the usual stand-alone hand: the free joint places the palm in the
+world), is rooted at that body; otherwise at the world body.
 """
 
 from __future__ import annotations
@@ -304,8 +306,8 @@ class _Builder:
             if jtype not in JOINT_TYPES:
                 raise MjcfError(f"{jwhat}: type '{jtype}' is not one of {', '.join(JOINT_TYPES)}")
             if jtype in ("ball", "free"):
-                raise MjcfError(f"{jwhat}: {jtype} joints cannot be commanded as one angle; choose a model root "
-                                "below it (root=...) or a model without it")
+                raise MjcfError(f"{jwhat}: {jtype} joints cannot be commanded as one angle; root the model at "
+                                f"body '{name}' (model_root: {name}) or below it")
             anchor = _floats(attrs.get("pos"), 3, f"{jwhat} pos", (0, 0, 0))
             axis = _floats(attrs.get("axis"), 3, f"{jwhat} axis", (0, 0, 1))
             if np.linalg.norm(axis) < 1e-9:
@@ -426,10 +428,24 @@ def _find_body(world: ET.Element, name: str) -> tuple[ET.Element, str]:
     return hit
 
 
+def _floating_base(world: ET.Element, defaults: _Defaults, src: str) -> str | None:
+    """The name of the world's only body when it floats (a free joint places the hand in the world), else None."""
+    bodies = [el for el in world if el.tag == "body"]
+    if len(bodies) != 1 or not bodies[0].get("name"):
+        return None
+    body = bodies[0]
+    cc = body.get("childclass") or "main"
+    for j in body:
+        if j.tag == "freejoint" or (j.tag == "joint" and defaults.attrs(j, "joint", cc, src).get("type") == "free"):
+            return body.get("name")
+    return None
+
+
 def parse_mjcf(text: str, source: str = "<string>", base_dir: str | os.PathLike[str] = ".",
                root: str | None = None) -> RobotModel:
     """Parse MJCF text (includes resolved against ``base_dir``) into a :class:`RobotModel` rooted at body ``root``
-    (default: the world body)."""
+    (default: the world's only body when a free joint floats it, as a hand model's palm usually is; else the world
+    body)."""
     top = _parse_text(text, source)
     base = Path(base_dir).resolve()
     stack = (Path(source).resolve(),) if source != "<string>" else ()
@@ -444,6 +460,8 @@ def parse_mjcf(text: str, source: str = "<string>", base_dir: str | os.PathLike[
     for w in worlds:
         world.extend(list(w))
     b = _Builder(source, comp, defaults)
+    if root is None:
+        root = _floating_base(world, defaults, source)
     if root is None:
         b.root(WORLD)
         b.sites(world, WORLD, "main")

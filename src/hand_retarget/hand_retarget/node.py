@@ -4,7 +4,8 @@ Subscribes to /hand/joint_states (human joints by name), /hand/user_model (latch
 /hand/tracking_ok (std_msgs/Bool, optional: false = tracker lost) and /robot_hand/joint_states (measured robot
 state, used for the first command).  Publishes /robot_hand/joint_commands (sensor_msgs/JointState, model joint names,
 header.stamp from :attr:`hand_retarget.retarget.Retargeter.stamp_ns`: the input's stamp for a command that answers a
-fresh valid input, else the node clock) and, if ``publish_trajectory``, a one-point trajectory_msgs/JointTrajectory.
+fresh valid input, else a clock-derived stamp that is never a held input's) and, if ``publish_trajectory``, a
+one-point trajectory_msgs/JointTrajectory.
 A watchdog timer publishes hold/ramp commands at ``rate_hz`` while the input is stale or lost; while commands are
 flowing it only checks four times per ``input_timeout`` (each timer tick costs rclpy about a millisecond, and 50
 idle ticks a second were a twentieth of a core), so the first hold follows the input going stale by at most a
@@ -15,6 +16,11 @@ created first, so when both are waiting the executor takes the status first and 
 status (taken the other way round, the first frame after a "lost" report was refused).  Each input is cheap here, so
 every one is processed in its callback; an input older than the newest already taken is dropped and counted
 (``stale_dropped``).  Every callback is guarded: an exception is logged, counted (``callback_errors``) and survived.
+
+/diagnostics counts, besides the filter's ``valid``/``invalid``/``stale``/``stale_dropped``/``commands``, every input
+that got no command with its own stamp: ``held`` in all and ``held.<reason>`` per reason
+(:data:`hand_retarget.safety.HOLD_REASONS`), so an evaluator that matches commands to estimates by stamp can tell a
+safety hold from a loss; ``stamps_renumbered`` counts answers whose stamp had to be moved (none with inputs in order).
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from numpy.typing import ArrayLike
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
@@ -86,7 +93,10 @@ class RetargeterNode(Node):
         self.watchdog = self.create_timer(self._slow_ns * 1e-9, guarded(self, "watchdog", self._on_timer,
                                                                          self.errors))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, reliable_qos())
-        self.create_timer(1.0, guarded(self, "diagnostics", self._on_diagnostics, self.errors))
+        # diagnostics on the steady clock: under use_sim_time they keep coming once a replay's /clock stops, so the
+        # counters an evaluator reads after the last input include it
+        self.create_timer(1.0, guarded(self, "diagnostics", self._on_diagnostics, self.errors),
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.mode = mode
         self.last_problem = ""
         self._have_measured = False
@@ -126,7 +136,7 @@ class RetargeterNode(Node):
             cmd = self.core.process(list(msg.name), list(msg.position), stamp, stamp_ns)
         except (RetargetError, ValueError) as exc:
             self.get_logger().warning(f"input rejected: {exc}", throttle_duration_sec=2.0)
-            cmd = self.core.reject(stamp)
+            cmd = self.core.reject(stamp, stamp_ns)
         if self.core.last_error:
             self.get_logger().warning(f"holding: {self.core.last_error}", throttle_duration_sec=2.0)
             self.last_problem = self.core.last_error
@@ -170,8 +180,9 @@ class RetargeterNode(Node):
         st.hardware_id = self.cfg.name
         st.level = DiagnosticStatus.OK if f.state.value in ("tracking", "waiting") else DiagnosticStatus.WARN
         st.message = f"{f.state.value}" + (f" (last input problem: {self.last_problem})" if self.last_problem else "")
-        extra = {"stamps_renumbered": str(self.core.stamper.bumped), "time_resets": str(self.core.stamper.resets),
-                 **callback_error_values(self.errors)}
+        held = {f"held.{k}": v for k, v in f.held.items()}
+        extra = {"held": sum(f.held.values()), **held, "stamps_renumbered": str(self.core.stamper.bumped),
+                 "time_resets": str(self.core.stamper.resets), **callback_error_values(self.errors)}
         st.values = [KeyValue(key="mode", value=self.mode), KeyValue(key="state", value=f.state.value)] + [
             KeyValue(key=k, value=str(v)) for k, v in {**f.counts, **extra}.items()]
         arr = DiagnosticArray()

@@ -6,7 +6,9 @@ outside the hand model's joint limits by more than :data:`INPUT_MARGIN_RAD` (a f
 1e308 is a broken sender, not a pose), is invalid and holds the last command.
 
 Every command gets a header stamp from :class:`~hand_retarget.safety.CommandStamper` (:attr:`Retargeter.stamp_ns`):
-the node clock, or the answered input's stamp when the command answers a fresh valid input; strictly increasing.
+the node clock, or the answered input's stamp when the command answers a fresh valid input; strictly increasing.  A
+held input's stamp is handed to the stamper as refused, so no hold is ever stamped like the input it held; the
+reason an input was held is counted in ``filter.held`` (:data:`~hand_retarget.safety.HOLD_REASONS`).
 """
 
 from __future__ import annotations
@@ -149,17 +151,30 @@ class Retargeter:
             qh = None
         tgt = None if qh is None else self.target(qh)
         self.last_target = tgt
-        accepted = self.filter.counts["valid"]
         cmd = self.filter.update(tgt, stamp)
+        own = self._input_ns(stamp, stamp_ns)
         answered = None
-        if self.filter.counts["valid"] > accepted and stamp is not None:
-            answered = int(stamp_ns) if stamp_ns is not None else int(round(stamp * 1e9))
+        if self.filter.last_hold is None:
+            answered = own
+        elif own is not None:
+            self.stamper.refuse(own)
         return self._stamped(cmd, answered)
 
-    def reject(self, stamp: float | None = None) -> F64 | None:
+    def reject(self, stamp: float | None = None, stamp_ns: int | None = None) -> F64 | None:
         """An input that could not even be read: the hold command (stamped from the node clock), or None."""
         self.last_target = None
-        return self._stamped(self.filter.update(None, stamp))
+        cmd = self.filter.update(None, stamp)
+        own = self._input_ns(stamp, stamp_ns)
+        if own is not None:
+            self.stamper.refuse(own)
+        return self._stamped(cmd)
+
+    @staticmethod
+    def _input_ns(stamp: float | None, stamp_ns: int | None) -> int | None:
+        """An input's stamp in ns (exact when known), or None when it has no usable one."""
+        if stamp_ns is not None:
+            return int(stamp_ns)
+        return int(round(stamp * 1e9)) if stamp is not None and np.isfinite(stamp) else None
 
     def set_measured(self, names: Sequence[str], positions: ArrayLike) -> bool:
         """The robot's measured state (first command starts there); False if it lacks a joint or is non-finite."""

@@ -25,6 +25,11 @@ to the commands they produced); a hold, ramp or reject command carries the oldes
 increasing within one time base, and no answer is ever renumbered: a hold stamped with the plain clock would be
 later than the next answers' capture stamps (they lag the clock by the graph's latency) and push them off their
 frames.  An input older than the newest one already taken (out of order) is dropped and counted (``stale_dropped``).
+A hold, ramp or reject stamp is never the stamp of an input that was refused, so a command carries an input's stamp
+if and only if it answers that input.
+
+Every input that does not get a command with its own stamp is counted once in :attr:`SafetyFilter.held` under the
+reason it was held (:data:`HOLD_REASONS`); :attr:`SafetyFilter.last_hold` names the reason for the latest input.
 """
 
 from __future__ import annotations
@@ -41,6 +46,13 @@ from .errors import ConfigError
 from .smoothing import DEFAULT_D_CUTOFF_HZ, OneEuroFilter
 
 F64 = NDArray[np.float64]
+
+#: why an input got no command with its own stamp (:attr:`SafetyFilter.held`): ``late`` -- older than
+#: ``input_timeout`` by the clock when it arrived; ``tracking_lost`` -- the tracker reported tracking_ok false;
+#: ``invalid`` -- incomplete, non-finite, outside the hand model's limits, unreadable, or the solver failed;
+#: ``stamp_ahead`` -- stamped more than ``input_timeout`` after the clock (a clock mismatch); ``out_of_order`` -- older
+#: than the newest input already taken (``stale_dropped``)
+HOLD_REASONS = ("late", "tracking_lost", "invalid", "stamp_ahead", "out_of_order")
 
 
 class State(str, Enum):
@@ -106,6 +118,10 @@ class SafetyFilter:
         self._tracking_ok = True
         self._lost_since: float | None = None
         self.counts = {"valid": 0, "invalid": 0, "stale": 0, "stale_dropped": 0, "commands": 0}
+        #: inputs held (given no command with their own stamp), per reason in :data:`HOLD_REASONS`
+        self.held = dict.fromkeys(HOLD_REASONS, 0)
+        #: the reason the latest input was held, or None when it was answered
+        self.last_hold: str | None = None
 
     @classmethod
     def from_config(cls, cfg: RobotHandConfig, clock: Callable[[], float]) -> SafetyFilter:
@@ -188,8 +204,10 @@ class SafetyFilter:
         valid = tgt is not None and tgt.shape == self.lower.shape and bool(np.all(np.isfinite(tgt)))
         # a stamp further in the future than input_timeout is a clock mismatch: trusting it would never go stale
         stamp_ok = stamp is not None and math.isfinite(stamp) and stamp - now <= self.input_timeout
+        self.last_hold = None
         if not valid or not stamp_ok:
             self.counts["invalid"] += 1
+            self._hold("invalid" if not valid or stamp is None or not math.isfinite(stamp) else "stamp_ahead")
             if self.last is None:
                 return None
             since = self._stale_since(now)
@@ -200,11 +218,13 @@ class SafetyFilter:
         assert tgt is not None and stamp is not None
         if self._last_stamp is not None and self._last_stamp - self.input_timeout <= stamp < self._last_stamp:
             self.counts["stale_dropped"] += 1      # an older frame after a newer one: commanding it would step back
+            self._hold("out_of_order")
             return None
         self._last_stamp = float(stamp)            # newest stamp; a step back beyond input_timeout is a bag loop
-        fresh = now - stamp <= self.input_timeout and self._tracking_ok
-        if not fresh:
+        late = now - stamp > self.input_timeout
+        if late or not self._tracking_ok:
             self.counts["stale"] += 1
+            self._hold("late" if late else "tracking_lost")
             if self.last is None:
                 return None
             since = self._stale_since(now)
@@ -230,6 +250,11 @@ class SafetyFilter:
         self.state = State.TRACKING
         return self._move(goal, now)
 
+    def _hold(self, reason: str) -> None:
+        """Count the current input as held for ``reason`` (one of :data:`HOLD_REASONS`)."""
+        self.held[reason] += 1
+        self.last_hold = reason
+
     def tick(self) -> F64 | None:
         """Watchdog call (at ``rate_hz``): while input is stale or lost, return the hold/ramp command; else None."""
         if self.last is None:
@@ -253,8 +278,13 @@ class CommandStamper:
     previous one becomes previous + 1 ns (an answer renumbered so is counted in ``bumped``; with inputs in order
     that does not happen).  A clock that goes backwards by more than ``tolerance_ns`` (a bag loop or restarted
     simulation under ``use_sim_time``) starts a new time base (counted in ``resets``) instead of stamping from the
-    old one forever.
+    old one forever.  A stamp passed to :meth:`refuse` (an input that was held) is never given to a command that does
+    not answer it: with a sim clock ticking at 100 Hz and inputs at 30 Hz, ``now_ns - tolerance_ns`` can equal a
+    held input's stamp exactly, and that hold would then look like the input's answer.
     """
+
+    #: how many refused stamps are remembered (the newest; older ones lie before every later command's stamp)
+    MAX_REFUSED = 256
 
     def __init__(self, tolerance_ns: int) -> None:
         if tolerance_ns < 0:
@@ -264,6 +294,13 @@ class CommandStamper:
         self._last_now: int | None = None
         self.bumped = 0
         self.resets = 0
+        self._refused: set[int] = set()
+
+    def refuse(self, input_ns: int) -> None:
+        """An input with stamp ``input_ns`` got no command of its own: no later command carries that stamp."""
+        self._refused.add(int(input_ns))
+        if len(self._refused) > self.MAX_REFUSED:
+            self._refused.discard(min(self._refused))
 
     def stamp(self, now_ns: int, answered_ns: int | None = None) -> int:
         """The stamp for a command sent now (see the class docstring)."""
@@ -277,5 +314,9 @@ class CommandStamper:
         if self.last_ns is not None and out <= self.last_ns:
             out = self.last_ns + 1
             self.bumped += int(answer)
+        if not answer:
+            while out in self._refused:
+                out += 1
+        self._refused = {r for r in self._refused if r > out} if self._refused else self._refused
         self.last_ns = out
         return out

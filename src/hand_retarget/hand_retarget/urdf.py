@@ -20,7 +20,7 @@ import math
 import os
 import re
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import overload
@@ -137,6 +137,29 @@ class RobotModel:
                 raise UrdfError(f"{self.source}: joint '{j.name}' below '{link}' mimics '{j.mimic.joint}' above it")
         return RobotModel(self.name, tuple(keep), joints, link, self.source,
                           {j.child: j for j in joints.values()})
+
+    def with_points(self, points: Mapping[str, tuple[str, Sequence[float]]]) -> RobotModel:
+        """A copy with named points (name -> (link, xyz in that link's frame)) added as links fixed to their link.
+
+        Some descriptions carry no link or site at a fingertip (or at the wrist); a point puts one there, so vector
+        pairs and the frame fit can name it like any other link.
+        """
+        links, joints, parent_joint = list(self.links), dict(self.joints), dict(self.parent_joint)
+        for name, (link, xyz) in points.items():
+            if name in links:
+                raise UrdfError(f"{self.source}: point '{name}' has the name of a link of robot '{self.name}'")
+            self.check_link(link)
+            pos = np.asarray(xyz, dtype=float)
+            if pos.shape != (3,) or not np.all(np.isfinite(pos)):
+                raise UrdfError(f"{self.source}: point '{name}': xyz must be 3 finite numbers, got {xyz!r}")
+            jname = f"{name}/point"
+            if jname in joints:
+                raise UrdfError(f"{self.source}: point '{name}': joint name '{jname}' is taken")
+            j = Joint(jname, "fixed", link, name, pos, np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.0, 0.0, None)
+            links.append(name)
+            joints[jname] = j
+            parent_joint[name] = j
+        return RobotModel(self.name, tuple(links), joints, self.root, self.source, parent_joint)
 
     def chain(self, link: str) -> list[Joint]:
         """Joints from the root down to ``link`` (root first)."""

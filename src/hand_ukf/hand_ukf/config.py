@@ -195,6 +195,11 @@ class TrackerConfig(ObservationParams):
     """Divergence when the window's mean NIS / m exceeds this, (0, 1e6]."""
     init_min_voxels: int = 200
     """Voxels a cloud needs to (re-)initialize from, [10, 1e7]."""
+    init_closed: bool = True
+    """The (re-)initialization also tries a closed fist (besides the open hand) and then, at the wrist found,
+    every combination of open and closed digits, keeping the pose that fits the cloud best: a hand that comes into
+    view in a fist or a counting gesture starts folded.  False: open hand only (and the last joints held when
+    re-initializing)."""
     min_update_voxels: int = 50
     """Voxels a cloud needs to update the filter; a smaller (but non-empty) cloud cannot be a hand in view and is
     used for prediction only (not ok, counted as ``implausible_clouds``), [1, 1e7]."""

@@ -30,10 +30,42 @@ from .state import StateLayout
 F64 = NDArray[np.float64]
 
 
-def _model_centroid(model: HandModel) -> F64:
-    """Volume-weighted centroid of the open-hand capsule model in the wrist frame."""
+CLOSED_DEG = {"mcp_flex": 80.0, "pip": 95.0, "dip": 60.0,
+              "thumb_cmc_flex": 30.0, "thumb_mcp_flex": 40.0, "thumb_ip": 30.0}
+"""A power-grip fist (degrees; range-of-motion studies of the fist and grips, e.g. Hume et al. 1990, Bain et al.
+2015: MCP 80-90, PIP 95-105, DIP 60-70 deg; the thumb folded over the fingers): the closed posture of each digit
+that the initialization tries besides the open hand (clipped into the layout's limits)."""
+
+
+def closed_joints(layout: StateLayout, digits: tuple[str, ...]) -> F64:
+    """(len(layout.joints),) joints with the named digits closed as in :data:`CLOSED_DEG` and the others open."""
+    out = np.zeros(len(layout.joints))
+    for i, name in enumerate(layout.joints):
+        digit, _, part = name.partition("_")
+        if digit not in digits:
+            continue
+        deg = CLOSED_DEG.get(name if digit == "thumb" else part, 0.0)
+        out[i] = np.clip(np.deg2rad(deg), layout.lower[i], layout.upper[i])
+    return out
+
+
+def pose_costs(obs: CompositeObservation, cloud: VoxelCloud, q: F64, wrists: F64, voxel_cap: float = 0.006,
+               seed: int = 0) -> F64:
+    """(B,) initialization costs of B full poses (q (B, 29), wrists (B, 6)) on ``cloud``: the observation's own
+    fit cost plus the mean squared capped voxel -> nearest capsule distance of a 300-voxel subsample; the
+    observation is prepared at the first pose."""
+    c = cloud.centres
+    rng = np.random.default_rng(seed)
+    vox = c[rng.choice(len(c), min(len(c), 300), replace=False)]
+    obs.prepare_at(cloud, q[:1], wrists[:1])
+    to_caps = obs.model.nearest_capsule_distance(vox, obs.model.poses(q, wrists))
+    return np.asarray(obs.fit_cost(q, wrists) + np.mean(soft_cap(to_caps, voxel_cap) ** 2, axis=1), dtype=float)
+
+
+def _model_centroid(model: HandModel, q: F64 | None = None) -> F64:
+    """Volume-weighted centroid of the capsule model in the wrist frame, open (or at the (29,) joints ``q``)."""
     caps = model.caps
-    fk = model.kin.fk(np.zeros(N_JOINTS)[None])
+    fk = model.kin.fk((np.zeros(N_JOINTS) if q is None else np.asarray(q, dtype=float))[None])
     r, p = fk.link_R[0, caps.link], fk.link_p[0, caps.link]
     mid = np.einsum("sij,sj->si", r, 0.5 * (caps.a + caps.b)) + p
     vol = np.pi * (0.5 * (caps.ra + caps.rb)) ** 2 * np.linalg.norm(caps.b - caps.a, axis=1)
@@ -64,7 +96,10 @@ def initialize(obs: CompositeObservation, cloud: VoxelCloud, min_voxels: int = 2
     centroid = c.mean(axis=0)
     _, evecs = np.linalg.eigh(np.cov((c - centroid).T))
     e_major, e_mid = evecs[:, 2], evecs[:, 1]
-    m_c = _model_centroid(obs.model)
+    layout = obs.layout
+    full = StateLayout(("wrist_x", "wrist_y", "wrist_z", "wrist_roll", "wrist_pitch", "wrist_yaw"), layout.joints)
+    full.set_limits(layout.lower, layout.upper)
+    m_c = _model_centroid(obs.model, None if joints is None else _poses(full, np.zeros((1, 6)), joints)[0][0])
     cands = []
     for sx in (1.0, -1.0):
         for sy in (1.0, -1.0):
@@ -76,9 +111,6 @@ def initialize(obs: CompositeObservation, cloud: VoxelCloud, min_voxels: int = 2
     wr = np.asarray(cands if extra is None else cands + list(np.atleast_2d(np.asarray(extra, dtype=float))))
     rng = np.random.default_rng(seed)
     vox = c[rng.choice(len(c), min(len(c), 300), replace=False)]
-    layout = obs.layout
-    full = StateLayout(("wrist_x", "wrist_y", "wrist_z", "wrist_roll", "wrist_pitch", "wrist_yaw"), layout.joints)
-    full.set_limits(layout.lower, layout.upper)
 
     def cost_of(wrists: F64) -> F64:
         q, w = _poses(full, wrists, joints)

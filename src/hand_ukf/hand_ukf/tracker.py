@@ -35,14 +35,14 @@ from numpy.typing import NDArray
 from hand_msgs_py.camera import Rig
 from hand_msgs_py.contract import WORKSPACE_CENTRE, WORKSPACE_SIZE
 from hand_msgs_py.profile import HandProfile
-from hand_msgs_py.skeleton import N_JOINTS
+from hand_msgs_py.skeleton import FINGERS, N_JOINTS, THUMB
 from hand_msgs_py.voxels import VoxelCloud
 
 from .config import TrackerConfig
 from .errors import ConfigError, InitializationError, NumericalError
 from .estimator import AdmissionRules, AdmittingEstimator, Estimate
 from .forearm import crop_forearm, distal_shift, forearm_in_view
-from .init import initialize
+from .init import closed_joints, initialize, pose_costs
 from .kernels import warm_up
 from .observation import build_observation, needs_rig
 from .process import process_noise, transition_matrix
@@ -51,6 +51,9 @@ from .state import StateLayout
 from .ukf import UKF
 
 F64 = NDArray[np.float64]
+
+DIGITS = (*FINGERS, THUMB)
+"""The digits whose open / closed posture the initialization chooses."""
 
 
 def calibration_warning(profile: HandProfile) -> str:
@@ -158,15 +161,17 @@ class Tracker(AdmittingEstimator):
     def initialize(self, cloud: VoxelCloud, stamp_ns: int) -> bool:
         """Start the filter at the wrist pose found in ``cloud`` (zero rates, covariance P0).
 
-        The first initialization assumes open fingers.  A re-initialization tries two hypotheses and keeps the one
-        that fits the cloud better: the open hand, and the joints of the last consistent estimate held (with its wrist
-        pose as one more candidate), so a track lost by its wrist alone is re-acquired with the fingers where they
-        were."""
+        Hypotheses: the open hand, a closed fist (``init_closed``) and, re-initializing, the joints of the last
+        consistent estimate held (with its wrist pose as one more candidate), so a track lost by its wrist alone is
+        re-acquired with the fingers where they were; the one that fits the cloud best is kept, and at its wrist
+        every open / closed combination of the digits is tried (:meth:`_digit_search`, ``init_closed``)."""
         self._nis.clear()
         self._bad_run = 0
         lay = self.layout
         ng = len(lay.globals_)
         hypotheses: list[tuple[F64 | None, F64 | None]] = [(None, None)]
+        if self.cfg.init_closed:
+            hypotheses.append((closed_joints(lay, DIGITS), None))
         if self._good is not None:
             hypotheses.append((self._good[0].copy(), self._good[1][None]))
         best: tuple[float, F64, F64 | None] | None = None
@@ -179,6 +184,8 @@ class Tracker(AdmittingEstimator):
                 best = (cost, found, held)
         assert best is not None
         _, wrist, joints = best
+        if self.cfg.init_closed:
+            joints = self._digit_search(cloud, wrist, joints)
         self.obs.base_wrist = wrist.copy()
         x = np.zeros(lay.n)
         x[:ng] = wrist[lay.g_idx]
@@ -186,6 +193,27 @@ class Tracker(AdmittingEstimator):
             x[ng:lay.k] = joints
         self.ukf.reset(x, self.P0.copy())
         return True
+
+    def _digit_search(self, cloud: VoxelCloud, wrist: F64, joints: F64 | None) -> F64 | None:
+        """At the wrist found, every combination of open and closed digits (:func:`hand_ukf.init.closed_joints`,
+        2^5 poses in one batch) against the hypothesis found: the joints with the lowest initialization cost (on the
+        cloud cropped at that wrist), so a hand that comes into view with some fingers folded (counting, a fist)
+        starts with them folded."""
+        lay = self.layout
+        ng = len(lay.globals_)
+        current = np.zeros(len(lay.joints)) if joints is None else joints
+        cands = [current] + [closed_joints(lay, tuple(d for i, d in enumerate(DIGITS) if m >> i & 1))
+                             for m in range(2 ** len(DIGITS))]
+        s = np.zeros((len(cands), lay.n))
+        s[:, :ng] = wrist[lay.g_idx]
+        s[:, ng:lay.k] = np.asarray(cands)
+        q, w = lay.to_pose(lay.constrain(s))
+        cropped = self.crop(cloud, q[0], w[0])
+        if len(cropped) < self.cfg.init_min_voxels:
+            cropped = cloud
+        cost = pose_costs(self.obs, cropped, q, w, self.cfg.voxel_cap, self.cfg.seed)
+        k = int(np.argmin(cost))
+        return joints if k == 0 else np.asarray(cands[k], dtype=float)
 
     def _initial_pose(self, cloud: VoxelCloud, held: F64 | None, extra: F64 | None) -> tuple[F64, float]:
         """The initialization's wrist pose and cost on ``cloud`` with the forearm cropped: found on the whole cloud

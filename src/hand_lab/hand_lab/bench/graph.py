@@ -15,10 +15,14 @@ with its input watchdog on; the images stay reliable: best effort loses most 300
 graph for ``--duration`` seconds, and ``rt_loaded`` does the same next to a busy loop that keeps one core busy (a
 separate process the benchmark starts, that stops itself after a bound and is stopped with the run).  From each:
 the share of published sets answered by a robot command, capture -> command latency (median, p95, p99) and its
-slope over the run (a queue growing shows as a positive slope), commands per tracked set, CPU milliseconds per
-published set of every process, and the tracker's own ``update_ms`` and each stage's ``stale_dropped`` from
-/diagnostics.  ``--transport png|rle`` plays a copy of the bag whose frames are lossless compressed
-CompressedImages (as a camera-side silhouette extractor would send them) into ``carver image_transport:=compressed``.
+slope over the run (a queue growing shows as a positive slope), commands per tracked set (a command carries the stamp
+of the estimate it answers; the tracked sets the retargeter held for a documented safety reason, counted per reason
+in its ``held.<reason>`` diagnostics, are left out of the denominator and reported as ``held_by_reason``; tracked
+sets neither commanded nor held are ``held_unexplained``; ``answers_not_observed`` is the retargeter's count of
+commands that answered an estimate less those the benchmark received), CPU milliseconds per published set of
+every process, and the tracker's own ``update_ms`` and each stage's ``stale_dropped`` from /diagnostics.
+``--transport png|rle`` plays a copy of the bag whose frames are lossless compressed CompressedImages (as a
+camera-side silhouette extractor would send them) into ``carver image_transport:=compressed``.
 
 Every run is one :class:`hand_eval.session.ReplaySession` (the same replay as ``hand-eval``: the bag's rig as the
 tracker's ``rig_file``, the graph waited for, then played).  CPU per node is read from /proc (utime + stime) over
@@ -45,11 +49,12 @@ import numpy as np
 from hand_eval.collect import read_input
 from hand_eval.errors import HandEvalError, LaunchError
 from hand_eval.launcher import DEFAULT_GRAPH, NodeSpec, apply_dds_profile, graph_specs
-from hand_eval.metrics import causal_chain, percentile_stats
+from hand_eval.metrics import held_by_reason, percentile_stats, stamp_chain
 from hand_eval.player import PlayerConfig
 from hand_eval.session import STAGES, ReplayResult, ReplaySession, apply_overrides, replay_overrides
 from hand_msgs_py import contract as C
 from hand_msgs_py.qos import reliable_qos
+from hand_retarget.safety import HOLD_REASONS
 
 from ..data import sample_bag
 
@@ -57,6 +62,11 @@ RUNS = ("transport", "flat_out", "flat_out_pipelined", "real_rate")
 RT_RUNS = ("rt_idle", "rt_loaded")
 #: the graph's processes whose CPU per set is reported (``cpu_ms_per_set_<name>``)
 PROCESSES = ("carver", "tracker", "retargeter", "player")
+#: the retargeter's /diagnostics status: its ``held.<reason>`` counts say why a tracked set got no command
+RETARGETER_STATUS = "hand_retarget: retargeter"
+#: the retargeter's safety holds (docs/live.md, "Every tracked frame commanded") that ``commands_per_tracked``
+#: leaves out of its denominator: every reason it counts
+DOCUMENTED_HOLDS = HOLD_REASONS
 #: a busy loop on one core that stops itself after argv[1] seconds (the loaded real-rate run)
 HOG = "import sys, time\nend = time.monotonic() + float(sys.argv[1])\nwhile time.monotonic() < end:\n    pass\n"
 
@@ -100,7 +110,7 @@ def run_once(bag: Path, specs: list[NodeSpec], cfg: PlayerConfig, startup_timeou
              dds_profile: bool = True, stop_after_s: float | None = None) -> dict[str, Any]:
     """Replay ``bag`` through ``specs`` with ``cfg``; return throughput, latency, drops and CPU per node.
 
-    A set counts as answered when a command caused by its estimate arrived (``causal_chain`` of joint states and
+    A set counts as answered when a command with its estimate's stamp arrived (``stamp_chain`` of joint states and
     commands; the carve stage's arrivals are counted on their own, since the probe may miss a cloud under load).  With
     ``stop_after_s`` (a looping real-rate run) the real-rate figures of :func:`realtime_figures` are added.
     """
@@ -110,16 +120,16 @@ def run_once(bag: Path, specs: list[NodeSpec], cfg: PlayerConfig, startup_timeou
                             startup_timeout=startup_timeout, shutdown_timeout=3.0, dds_profile=dds_profile,
                             node_name="bench_player", settle_s=0.5, drain_s=1.0, measure_cpu=True,
                             ack_joint_states=graph_run, diagnostics=stop_after_s is not None,
-                            stop_after_s=stop_after_s)
+                            final_diagnostics=(RETARGETER_STATUS,), stop_after_s=stop_after_s)
     before = load()
     res: ReplayResult = session.run()
     stats = res.stats
     used = STAGES if graph_run else STAGES[-1:]
     if graph_run:           # the 900 kB clouds reach the probe best effort: a missed one must not unanswer a set
         carve, track, command = (res.arrivals[t] for _, t in STAGES)
-        chain = [causal_chain([carve])[0], *causal_chain([track, command])]
+        chain = [stamp_chain([carve])[0], *stamp_chain([track, command])]
     else:
-        chain = causal_chain([res.arrivals[t] for _, t in used])
+        chain = stamp_chain([res.arrivals[t] for _, t in used])
     final = chain[-1]
     lat = [final[s] - t for s, t in stats.sent_wall.items() if s in final]
     answered = sum(1 for s in stats.sent_wall if s in final)
@@ -151,6 +161,8 @@ def realtime_figures(res: ReplayResult, chain: list[dict[int, float]]) -> dict[s
 
     slope = float(np.polyfit(t, lat, 1)[0]) if len(lat) > 10 and np.ptp(t) > 0 else float("nan")
     n = max(1, len(sent))
+    n_tracked = sum(1 for s in sent if s in tracked)
+    n_commanded = sum(1 for s in sent if s in final)
     diag = res.diagnostics
     update = [float(v["update_ms"]) for _, v in diag.get("hand_ukf: tracker", []) if v.get("update_ms")]
     stale = {}
@@ -159,11 +171,18 @@ def realtime_figures(res: ReplayResult, chain: list[dict[int, float]]) -> dict[s
         rows = diag.get(key, [])
         if rows:
             stale[name] = int(rows[-1][1].get("stale_dropped", "0") or 0)
+    rt_rows = diag.get(RETARGETER_STATUS, [])
+    held = held_by_reason(rt_rows[-1][1]) if rt_rows else {}
+    excused = sum(v for k, v in held.items() if k in DOCUMENTED_HOLDS)
+    answers = int(rt_rows[-1][1].get("valid", "0") or 0) if rt_rows else 0
     return {"answered_pct": 100.0 * len(lat) / n,
             "latency_ms_median": pct(50), "latency_ms_p95": pct(95), "latency_ms_p99": pct(99),
             "latency_slope_ms_per_s": slope,
-            "tracked": sum(1 for s in sent if s in tracked),
-            "commands_per_tracked": (sum(1 for s in sent if s in final) / max(1, sum(1 for s in sent if s in tracked))),
+            "tracked": n_tracked, "commanded": n_commanded, "held_by_reason": held,
+            "tracked_not_commanded": n_tracked - n_commanded,
+            "held_unexplained": n_tracked - n_commanded - excused,
+            "answers_not_observed": answers - n_commanded,
+            "commands_per_tracked": n_commanded / max(1, n_tracked - excused),
             "cpu_ms_per_set": {p: 1e3 * res.cpu_s[p] / n for p in PROCESSES if p in res.cpu_s},
             "tracker_ms_median": float(np.median(update)) if update else float("nan"),
             "stale_dropped": stale,
@@ -310,7 +329,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             ms = ", ".join(f"{k} {x:.1f}" for k, x in v["cpu_ms_per_set"].items())
             print(f"{r}: {v['answered_pct']:.1f} % answered, latency median/p95/p99 {v['latency_ms_median']:.0f}/"
                   f"{v['latency_ms_p95']:.0f}/{v['latency_ms_p99']:.0f} ms, slope {v['latency_slope_ms_per_s']:+.2f} "
-                  f"ms/s, commands per tracked {v['commands_per_tracked']:.3f}, tracker update_ms median "
+                  f"ms/s, commands per tracked {v['commands_per_tracked']:.3f} (held {v['held_by_reason']}, "
+                  f"unexplained {v['held_unexplained']}), tracker update_ms median "
                   f"{v['tracker_ms_median']:.1f}, stale dropped {v['stale_dropped']}; CPU ms per set: {ms}")
     summary = {
         "dds_profile": "default" if args.no_dds_profile else "config/fastdds.xml",
@@ -341,6 +361,10 @@ def realtime_summary(res: dict[str, Any]) -> dict[str, Any]:
         "rt_latency_ms_p99": idle.get("latency_ms_p99", nan),
         "rt_latency_slope_ms_per_s": idle.get("latency_slope_ms_per_s", nan),
         "rt_commands_per_tracked": idle.get("commands_per_tracked", nan),
+        "rt_held_by_reason": idle.get("held_by_reason"),
+        "rt_held_unexplained": idle.get("held_unexplained"),
+        "rt_loaded_commands_per_tracked": loaded.get("commands_per_tracked", nan),
+        "rt_loaded_held_by_reason": loaded.get("held_by_reason"),
         "rt_loaded_answered_pct": loaded.get("answered_pct", nan),
         "rt_loaded_latency_ms_p95": loaded.get("latency_ms_p95", nan),
         "rt_loaded_latency_slope_ms_per_s": loaded.get("latency_slope_ms_per_s", nan),

@@ -60,7 +60,9 @@ from hand_retarget.urdf import KinematicTree
 from hand_sim.motions import Motion, motion_a, motion_b, motion_c
 
 HANDS = ("allegro_like", "five_finger")
-REAL_HANDS = ("shadow_hand", "adroit_hand", "f5d6_right", "f5d6_left")
+REAL_HANDS = ("shadow_hand", "adroit_hand", "f5d6_right", "f5d6_left", "allegro_hand", "leap_hand", "ability_hand",
+              "inspire_hand", "schunk_svh_hand", "fourier_hand", "fourier_hand_6dof", "allegro_hand_left",
+              "fourier_hand_left")
 """Shipped configs of real robot hands (models from the pinned description packages)."""
 LAG_STEP_S = 0.00025
 MAX_LAG_S = 0.1
