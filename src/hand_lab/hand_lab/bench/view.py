@@ -32,7 +32,7 @@ from hand_eval.player import PlayerConfig
 from hand_eval.session import apply_overrides, cpu_seconds, replay_overrides
 
 from ..data import sample_bag
-from .graph import load, run_once
+from .graph import compressed_bag, load, run_once
 
 
 def free_port() -> int:
@@ -174,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", default="without,with", help="comma-separated subset of: without, with")
     p.add_argument("--synthetic", action="store_true", help="the view alone on a synthetic stream (see above)")
     p.add_argument("--publish", type=float, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--transport", choices=("raw", "png", "rle"), default="rle",
+                   help="camera frames as the bag's raw images or compressed (as in the graph benchmark's real-rate "
+                        "runs: a copy of the bag with lossless PNG or run-length CompressedImage frames)")
     p.add_argument("--watch-cameras", type=int, default=None,
                    help="the client watches only cam0 .. cam{N-1} (default: every camera; the layout shows 4)")
     args = p.parse_args(argv)
@@ -186,15 +189,20 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(res, sort_keys=True))
         return 0
     out: dict[str, Any] = {"bag": args.bag.name, "image_rate_hz": args.image_rate, "load_start": load(),
-                           "watch_cameras": args.watch_cameras}
+                           "watch_cameras": args.watch_cameras, "transport": args.transport}
     try:
         inp = read_input(args.bag)
         rig_dir = tempfile.TemporaryDirectory(prefix="hand_lab_bench_view_")
+        bag = args.bag
+        if args.transport != "raw":
+            bag = compressed_bag(args.bag, Path(rig_dir.name) / "compressed_bag", args.transport)
         for run in [r.strip() for r in args.runs.split(",") if r.strip()]:
             nodes = DEFAULT_GRAPH + (("view",) if run == "with" else ())
             specs = graph_specs(nodes, use_sim_time=False)
             sets = replay_overrides(DEFAULT_GRAPH, inp.n_cameras, inp.rig, Path(rig_dir.name), watchdog_off=False)
             sets += [f"{node}.profile={args.profile}" for node in ("tracker", "retargeter")]
+            if args.transport != "raw":
+                sets.append("carver.image_transport=compressed")
             watcher = None
             if run == "with":
                 port = free_port()
@@ -205,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
             apply_overrides(specs, sets)
             print(f"[bench] real rate {run} the view ...", file=sys.stderr, flush=True)
             try:
-                res = run_once(args.bag, [NodeSpec(s.name, list(s.argv), s.on_exit) for s in specs],
+                res = run_once(bag, [NodeSpec(s.name, list(s.argv), s.on_exit) for s in specs],
                                PlayerConfig(rate=1.0, loop=True, live_stamps=True, clock=False), args.startup_timeout,
                                stop_after_s=args.duration)
             finally:
