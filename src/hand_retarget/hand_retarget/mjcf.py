@@ -43,7 +43,6 @@ from hand_msgs_py.transforms import matrix_to_rpy, quat_to_matrix
 
 from .errors import MjcfError, MjcfIncludeError
 from .urdf import (
-    _DTD_RE,
     CONTINUOUS_LIMIT,
     MAX_ELEMENTS,
     MAX_URDF_BYTES,
@@ -52,6 +51,7 @@ from .urdf import (
     RobotModel,
     check_model,
     narrow_leaders,
+    parse_safe_xml,
 )
 
 F64 = NDArray[np.float64]
@@ -86,28 +86,25 @@ class _Defaults:
         return out
 
 
-def _read(path: Path, what: str, error: type[MjcfError]) -> ET.Element:
+def _read_text(path: Path, what: str, error: type[MjcfError]) -> str:
+    """The UTF-8 text of a model file, size-checked before it is read."""
     if not path.is_file():
         raise error(f"{what}: file {path} does not exist")
     size = path.stat().st_size
     if size > MAX_URDF_BYTES:
         raise error(f"{path}: {size} bytes exceeds the {MAX_URDF_BYTES}-byte model limit")
     try:
-        text = path.read_bytes().decode("utf-8")
+        return path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as exc:
         raise error(f"{path}: not UTF-8 ({exc})") from exc
-    return _parse_text(text, str(path), error)
+
+
+def _read(path: Path, what: str, error: type[MjcfError]) -> ET.Element:
+    return _parse_text(_read_text(path, what, error), str(path), error)
 
 
 def _parse_text(text: str, source: str, error: type[MjcfError] = MjcfError) -> ET.Element:
-    if len(text) > MAX_URDF_BYTES:
-        raise error(f"{source}: {len(text)} characters exceeds the {MAX_URDF_BYTES}-byte model limit")
-    if _DTD_RE.search(text):
-        raise error(f"{source}: DTD/entity declarations are not allowed (refused for safety)")
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise error(f"{source}: malformed XML: {exc}") from exc
+    root = parse_safe_xml(text, source, error, "model")
     if root.tag not in ("mujoco", "mujocoinclude"):
         raise error(f"{source}: root element is <{root.tag}>, expected <mujoco>")
     return root
@@ -493,13 +490,4 @@ def parse_mjcf(text: str, source: str = "<string>", base_dir: str | os.PathLike[
 def load_mjcf(path: str | os.PathLike[str], root: str | None = None) -> RobotModel:
     """Read an MJCF file (size-checked, includes relative to its directory) into a :class:`RobotModel`."""
     p = Path(path)
-    if not p.is_file():
-        raise MjcfError(f"MJCF file {p} does not exist")
-    size = p.stat().st_size
-    if size > MAX_URDF_BYTES:
-        raise MjcfError(f"{p}: {size} bytes exceeds the {MAX_URDF_BYTES}-byte model limit")
-    try:
-        text = p.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise MjcfError(f"{p}: not UTF-8 ({exc})") from exc
-    return parse_mjcf(text, str(p), p.parent, root)
+    return parse_mjcf(_read_text(p, "MJCF", MjcfError), str(p), p.parent, root)

@@ -256,6 +256,19 @@ def _parse_joint(el: ET.Element, src: str) -> Joint:
                  velocity, effort, mimic)
 
 
+def parse_safe_xml(text: str, source: str, error: type[ModelError], kind: str) -> ET.Element:
+    """The root element of a robot description's XML text, refusing oversize text, DTD/entity declarations (entity
+    expansion attacks) and malformed XML with ``error`` naming ``source``; ``kind`` names the format in messages."""
+    if len(text) > MAX_URDF_BYTES:
+        raise error(f"{source}: {len(text)} characters exceeds the {MAX_URDF_BYTES}-byte {kind} limit")
+    if _DTD_RE.search(text):
+        raise error(f"{source}: DTD/entity declarations are not allowed in a {kind} (refused for safety)")
+    try:
+        return ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise error(f"{source}: malformed XML: {exc}") from exc
+
+
 def parse_urdf(text: str | bytes, source: str = "<string>") -> RobotModel:
     """Parse URDF text into a :class:`RobotModel`, refusing DTDs, oversize input and inconsistent trees."""
     if isinstance(text, bytes):
@@ -265,14 +278,7 @@ def parse_urdf(text: str | bytes, source: str = "<string>") -> RobotModel:
             text = text.decode("utf-8")
         except UnicodeDecodeError as exc:
             raise UrdfError(f"{source}: not UTF-8 ({exc})") from exc
-    if len(text) > MAX_URDF_BYTES:
-        raise UrdfError(f"{source}: {len(text)} characters exceeds the {MAX_URDF_BYTES}-byte URDF limit")
-    if _DTD_RE.search(text):
-        raise UrdfError(f"{source}: DTD/entity declarations are not allowed in a URDF (refused for safety)")
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise UrdfError(f"{source}: malformed XML: {exc}") from exc
+    root = parse_safe_xml(text, source, UrdfError, "URDF")
     if root.tag != "robot":
         raise UrdfError(f"{source}: root element is <{root.tag}>, expected <robot>")
     n_el = sum(1 for _ in root.iter())

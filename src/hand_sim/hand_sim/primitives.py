@@ -17,6 +17,7 @@ draws.  :func:`voxelize` rasterizes the same solid in 3D with exact signed-dista
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,6 +94,20 @@ def _check_pose(q: ArrayLike, wrist: ArrayLike | None) -> tuple[F64, F64 | None]
     return qa, w[None]
 
 
+
+DIGIT_CHAINS: tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...] = (
+    *((f, ("cmc", "mcp", "pip", "dip", "tip"), FINGER_SEGMENTS) for f in FINGERS),
+    (THUMB, ("cmc", "mcp", "ip", "tip"), THUMB_SEGMENTS))
+"""Per digit: its keypoints from the base to the tip and the segments between them."""
+
+
+def digit_chains(profile: HandProfile, kp: F64) -> Iterator[tuple[str, tuple[str, ...], list[F64], list[float]]]:
+    """Per digit of ``profile`` posed with keypoints ``kp`` (K, 3): its name, segment names, the keypoints along it
+    and the radius at each of them (the profile's, the tip's tapered by :data:`TIP_TAPER`)."""
+    for f, names, segs in DIGIT_CHAINS:
+        rr = [float(r) for r in profile.radii[f]] + [float(profile.radii[f][-1]) * TIP_TAPER]
+        yield f, segs, [kp[KEYPOINT_INDEX[f"{f}_{n}"]] for n in names], rr
+
 def hand_primitives(profile: HandProfile, q: ArrayLike, wrist: ArrayLike | None = None) -> HandPrimitives:
     """Primitives of ``profile`` at joint vector ``q`` (29,) and wrist pose (4x4 or [x y z r p y]; None = origin)."""
     qa, w = _check_pose(q, wrist)
@@ -100,12 +115,7 @@ def hand_primitives(profile: HandProfile, q: ArrayLike, wrist: ArrayLike | None 
     kp = fk.keypoints[0]
     lr = fk.link_R[0]
     ends, radii, links = [], [], []
-    chains: list[tuple[str, tuple[str, ...], tuple[str, ...]]] = [
-        (f, ("cmc", "mcp", "pip", "dip", "tip"), FINGER_SEGMENTS) for f in FINGERS]
-    chains.append((THUMB, ("cmc", "mcp", "ip", "tip"), THUMB_SEGMENTS))
-    for f, names, segs in chains:
-        pts = [kp[KEYPOINT_INDEX[f"{f}_{n}"]] for n in names]
-        rr = list(profile.radii[f]) + [profile.radii[f][-1] * TIP_TAPER]
+    for f, segs, pts, rr in digit_chains(profile, kp):
         for s, seg in enumerate(segs):
             a, b = pts[s], pts[s + 1]
             if seg == "distal":

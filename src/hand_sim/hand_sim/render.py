@@ -16,6 +16,7 @@ for gray or colour frames of a skin-coloured hand over a seeded procedural backg
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -31,6 +32,20 @@ U8 = NDArray[np.uint8]
 _SHIFT = 4
 _SCALE = float(1 << _SHIFT)
 SKIN_RGB = (224, 172, 138)
+
+
+def fill_hulls(shape: tuple[int, int], uv: NDArray[Any], front: NDArray[np.bool_],
+               groups: list[NDArray[np.intp]]) -> U8:
+    """A (H, W) uint8 0/255 image with the convex hull of each group of outline points filled: ``uv`` (P, M, 2)
+    fixed-point pixel outlines (``_SHIFT`` fractional bits) of P primitives, ``front`` (P,) True where a primitive
+    lies wholly in front of the camera (a group with one behind it is not drawn)."""
+    img = np.zeros(shape, dtype=np.uint8)
+    for g in groups:
+        if not np.all(front[g]):
+            continue
+        hull = cv2.convexHull(uv[g].reshape(-1, 2))
+        cv2.fillConvexPoly(img, hull, 255, lineType=cv2.LINE_8, shift=_SHIFT)
+    return img
 
 
 @dataclass(frozen=True)
@@ -153,15 +168,7 @@ class SilhouetteRenderer:
         groups = [np.flatnonzero(ids == p) for p in range(n_prim)]
         masks = []
         for ci, (h, w) in enumerate(self._sizes):
-            img = np.zeros((h, w), dtype=np.uint8)
-            uv = uvs[ci]
-            front = np.all(depth[ci] > 1e-3, axis=1)
-            for g in groups:
-                if not np.all(front[g]):
-                    continue
-                hull = cv2.convexHull(uv[g].reshape(-1, 2))
-                cv2.fillConvexPoly(img, hull, 255, lineType=cv2.LINE_8, shift=_SHIFT)
-            masks.append(img)
+            masks.append(fill_hulls((h, w), uvs[ci], np.all(depth[ci] > 1e-3, axis=1), groups))
         if noise is not None and noise.active:
             if rng is None:
                 raise RenderError("silhouette noise needs an rng (np.random.Generator) for determinism")

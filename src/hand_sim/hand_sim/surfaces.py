@@ -28,17 +28,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hand_msgs_py.camera import Rig, project_camera_points
 from hand_msgs_py.profile import HandProfile
-from hand_msgs_py.skeleton import FINGER_SEGMENTS, FINGERS, KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, THUMB, THUMB_SEGMENTS
+from hand_msgs_py.skeleton import KEYPOINT_INDEX, LINK_INDEX, N_JOINTS, THUMB
 
 from .errors import RenderError
-from .primitives import TIP_TAPER, _check_pose, _kinematics
-from .render import _SCALE, _SHIFT, _rim_points, _unit_circle
+from .primitives import _check_pose, _kinematics, digit_chains
+from .render import _SCALE, _rim_points, _unit_circle, fill_hulls
 
 F64 = NDArray[np.float64]
 U8 = NDArray[np.uint8]
@@ -138,12 +137,7 @@ def hand_surface(profile: HandProfile, params: SurfaceParams | None = None, q: A
     kp, lr, lp = fk.keypoints[0], fk.link_R[0], fk.link_p[0]
     sf = math.sqrt(p.finger_flatness)
     b = _Builder()
-    chains: list[tuple[str, tuple[str, ...], tuple[str, ...]]] = [
-        (f, ("cmc", "mcp", "pip", "dip", "tip"), FINGER_SEGMENTS) for f in FINGERS]
-    chains.append((THUMB, ("cmc", "mcp", "ip", "tip"), THUMB_SEGMENTS))
-    for f, names, segs in chains:
-        pts = [kp[KEYPOINT_INDEX[f"{f}_{n}"]] for n in names]
-        rr = list(profile.radii[f]) + [profile.radii[f][-1] * TIP_TAPER]
+    for f, segs, pts, rr in digit_chains(profile, kp):
         for s, seg in enumerate(segs):
             link = f"{f}_{seg}"
             rot = lr[LINK_INDEX[link]]
@@ -211,12 +205,5 @@ class SurfaceRenderer:
         for ci, (cam, (h, w)) in enumerate(zip(self.rig.cameras, self._sizes)):
             uv = project_camera_points(cam.intrinsics, pc[ci])
             uv = np.round(np.clip(uv, -1e5, 1e5) * _SCALE).astype(np.int32)
-            front = np.all(pc[ci, ..., 2] > 1e-3, axis=1)
-            img = np.zeros((h, w), dtype=np.uint8)
-            for g in groups:
-                if not np.all(front[g]):
-                    continue
-                hull = cv2.convexHull(uv[g].reshape(-1, 2))
-                cv2.fillConvexPoly(img, hull, 255, lineType=cv2.LINE_8, shift=_SHIFT)
-            masks.append(img)
+            masks.append(fill_hulls((h, w), uv, np.all(pc[ci, ..., 2] > 1e-3, axis=1), groups))
         return masks
